@@ -1,0 +1,3 @@
+//! Configuration files: the reader every file goes through, and the daemon's config.
+
+pub mod document;

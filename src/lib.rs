@@ -1,0 +1,14 @@
+//! hexcue: a hard-real-time motion-platform server for the UTIAS adaptive washout (Ko, 2012).
+//!
+//! The modules follow the parts of the thesis: [`frames`] (Section 3.3), [`filters`], the motion
+//! drive algorithms in [`mda`] (Chapters 3, 5 and 6), the stall [`buffet`] (Section 7.1.2,
+//! Appendix B), the hexapod in [`platform`], and the paired-comparison analysis in
+//! [`experiment`] (Section 7.2).
+
+pub mod buffet;
+pub mod config;
+pub mod constants;
+pub mod error;
+pub mod experiment;
+pub mod frames;
+pub mod platform;

@@ -1,0 +1,1 @@
+//! The UTIAS FRS hexapod: geometry, kinematics, actuator limits and the safety limiter.
