@@ -13,6 +13,18 @@ use crate::filters::{RotationalHighPass, TranslationalHighPass};
 use crate::frames::{gravity_inertial, EulerAngles, Trig};
 use crate::tuning::{RotationalHp, TranslationalHp, Tuning};
 
+/// What the body-frame filters hand to the inertial filters for one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyFiltered {
+    /// Inertial acceleration and commanded Euler rates, averaged over the step: what the
+    /// inertial filters integrate.
+    pub mean_accel: Vector3<f64>,
+    pub mean_rates: EulerAngles,
+    /// Their values at the end of the step: what the outputs at t + Δt see.
+    pub end_accel: Vector3<f64>,
+    pub end_rates: EulerAngles,
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct BodyFrameFilters {
     translational: [TranslationalHighPass; 3],
@@ -87,25 +99,40 @@ impl BodyFrameFilters {
 
     /// Filter f1 and ω1 in the body frame and return the inertial acceleration and the commanded
     /// Euler rates for the inertial filters; advances the body filters one step.
+    ///
+    /// The inertial filters hold their input over the step, so they are fed the mean of the body
+    /// filters' output over it (trapezoid of its values at t and t + Δt): holding the value at t
+    /// instead would make the cascade only first-order accurate.
     pub fn filter(
         &mut self,
         trig: &Trig,
         f1: &Vector3<f64>,
         w1: &Vector3<f64>,
         dt: f64,
-    ) -> (Vector3<f64>, EulerAngles) {
+    ) -> BodyFiltered {
         let l_is = trig.l_is();
         let accel_body = f1 + l_is.transpose() * gravity_inertial();
         let mut accel_hp = Vector3::zeros();
         let mut rate_hp = Vector3::zeros();
+        let mut accel_end = Vector3::zeros();
+        let mut rate_end = Vector3::zeros();
         for i in 0..3 {
             let (f, w) = (&self.translational[i], self.translational_omega[i]);
-            accel_hp[i] = f.accel(&self.translational_x[i], accel_body[i], 1.0, w);
+            let start = f.accel(&self.translational_x[i], accel_body[i], 1.0, w);
             self.translational_x[i] = f.step(&self.translational_x[i], accel_body[i], 1.0, w, dt);
+            accel_end[i] = f.accel(&self.translational_x[i], accel_body[i], 1.0, w);
+            accel_hp[i] = 0.5 * (start + accel_end[i]);
             let (r, w) = (&self.rotational[i], self.rotational_omega[i]);
-            rate_hp[i] = r.rate(&self.rotational_x[i], w1[i], 1.0, w);
+            let start = r.rate(&self.rotational_x[i], w1[i], 1.0, w);
             self.rotational_x[i] = r.step(&self.rotational_x[i], w1[i], 1.0, w, dt);
+            rate_end[i] = r.rate(&self.rotational_x[i], w1[i], 1.0, w);
+            rate_hp[i] = 0.5 * (start + rate_end[i]);
         }
-        (l_is * accel_hp, trig.body_to_euler_rates(rate_hp))
+        BodyFiltered {
+            mean_accel: l_is * accel_hp,
+            mean_rates: trig.body_to_euler_rates(rate_hp),
+            end_accel: l_is * accel_end,
+            end_rates: trig.body_to_euler_rates(rate_end),
+        }
     }
 }

@@ -181,11 +181,19 @@ impl Washout {
         let f1 = scale_limit_force(*f_aa, self.kf);
         let w1 = scale_limit_rate(*w_aa, self.kw);
         let now = self.state();
-        let inputs = match &mut self.body {
-            None => ChannelInputs::at_angles(now.angles(), &f1, &w1),
+        // The inputs held over the step, and their value at its end (they differ only when the
+        // body-frame filters make them vary within the step).
+        let (inputs, at_end) = match &mut self.body {
+            None => {
+                let i = ChannelInputs::at_angles(now.angles(), &f1, &w1);
+                (i, i)
+            }
             Some(body) => {
-                let (accel, rates) = body.filter(&Trig::of(now.angles()), &f1, &w1, dt);
-                ChannelInputs::from_frames(&accel, &rates, &f1)
+                let b = body.filter(&Trig::of(now.angles()), &f1, &w1, dt);
+                (
+                    ChannelInputs::from_frames(&b.mean_accel, &b.mean_rates, &f1),
+                    ChannelInputs::from_frames(&b.end_accel, &b.end_rates, &f1),
+                )
             }
         };
         let next = WashoutState {
@@ -196,7 +204,7 @@ impl Washout {
             heave: self.heave.step(&now.heave, inputs.heave, &self.heave.p, dt),
             yaw: self.yaw.step(&now.yaw, inputs.yaw, &self.yaw.p, dt),
         };
-        let out = self.output(&next, &inputs);
+        let out = self.output(&next, &at_end);
         if self.adapting {
             match self.gradient {
                 Gradient::Numerical => adaptation::numerical(self, &now, &next, &inputs, &f1, &w1),
@@ -210,38 +218,39 @@ impl Washout {
         out
     }
 
-    /// The pose at t + Δt and its derivatives (the inputs held over the step).
-    fn output(&self, next: &WashoutState, inputs: &ChannelInputs) -> MdaOutput {
+    /// The pose at t + Δt and its derivatives, for the input as it stands at the end of the step:
+    /// the freshest command, one the platform reaches by the next tick.
+    fn output(&self, state: &WashoutState, inputs: &ChannelInputs) -> MdaOutput {
         let (s, w, h, y) = (&self.surge, &self.sway, &self.heave, &self.yaw);
-        let angles = next.angles();
+        let angles = state.angles();
         let accel = Vector3::new(
-            s.hp.accel(&next.surge.hp, inputs.surge.accel, s.p[P1], s.p[P2]),
-            w.hp.accel(&next.sway.hp, inputs.sway.accel, w.p[P1], w.p[P2]),
-            h.hp.accel(&next.heave, inputs.heave, h.p[0], h.p[1]),
+            s.hp.accel(&state.surge.hp, inputs.surge.accel, s.p[P1], s.p[P2]),
+            w.hp.accel(&state.sway.hp, inputs.sway.accel, w.p[P1], w.p[P2]),
+            h.hp.accel(&state.heave, inputs.heave, h.p[0], h.p[1]),
         );
         let euler_rates = EulerAngles::new(
             w.rot
-                .rate(&next.sway.rot, inputs.sway.euler_rate, w.p[P4], w.p[P5])
-                + next.sway.tilt[1],
+                .rate(&state.sway.rot, inputs.sway.euler_rate, w.p[P4], w.p[P5])
+                + state.sway.tilt[1],
             s.rot
-                .rate(&next.surge.rot, inputs.surge.euler_rate, s.p[P4], s.p[P5])
-                + next.surge.tilt[1],
-            y.hp.rate(&next.yaw, inputs.yaw, y.p[0], y.p[1]),
+                .rate(&state.surge.rot, inputs.surge.euler_rate, s.p[P4], s.p[P5])
+                + state.surge.tilt[1],
+            y.hp.rate(&state.yaw, inputs.yaw, y.p[0], y.p[1]),
         );
         MdaOutput {
             pose: Pose::new(
-                next.surge.hp[1],
-                next.sway.hp[1],
-                next.heave[1],
+                state.surge.hp[1],
+                state.sway.hp[1],
+                state.heave[1],
                 angles.roll,
                 angles.pitch,
                 angles.yaw,
             ),
             accel,
-            velocity: Vector3::new(next.surge.hp[2], next.sway.hp[2], next.heave[2]),
+            velocity: Vector3::new(state.surge.hp[2], state.sway.hp[2], state.heave[2]),
             euler_rates,
-            tilt: [next.sway.tilt[2], next.surge.tilt[2]],
-            tilt_rate: [next.sway.tilt[1], next.surge.tilt[1]],
+            tilt: [state.sway.tilt[2], state.surge.tilt[2]],
+            tilt_rate: [state.sway.tilt[1], state.surge.tilt[1]],
         }
     }
 }
