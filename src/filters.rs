@@ -87,10 +87,7 @@ pub struct RotationalHighPass {
 
 impl RotationalHighPass {
     pub fn new(order: u8, zeta: f64) -> Self {
-        Self {
-            order,
-            k4: 2.0 * zeta,
-        }
+        Self { order, k4: 2.0 * zeta }
     }
 
     /// β_H' from the states, the commanded Euler rate `u`, gain `p4` and break `p5`.
@@ -155,10 +152,7 @@ impl TiltLowPass {
     #[inline(always)]
     fn jerk(&self, x: &[f64; 3], f_l: f64, p7: f64, p8: f64) -> f64 {
         let (k6, k8) = (self.k6, self.k8);
-        k8 * p7 * p8 * p8 * f_l
-            - (k6 * p8 + k8) * x[0]
-            - (k6 * k8 * p8 + p8 * p8) * x[1]
-            - (k8 * p8 * p8) * x[2]
+        k8 * p7 * p8 * p8 * f_l - (k6 * p8 + k8) * x[0] - (k6 * k8 * p8 + p8 * p8) * x[1] - (k8 * p8 * p8) * x[2]
     }
 
     /// Advance `[θ_L'', θ_L', θ_L]` one step with `f_l` held; the limited integrators saturate.

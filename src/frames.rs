@@ -45,14 +45,7 @@ impl Pose {
     };
 
     pub const fn new(x: f64, y: f64, z: f64, roll: f64, pitch: f64, yaw: f64) -> Self {
-        Self {
-            x,
-            y,
-            z,
-            roll,
-            pitch,
-            yaw,
-        }
+        Self { x, y, z, roll, pitch, yaw }
     }
 
     pub fn from_array(a: [f64; 6]) -> Self {

@@ -75,8 +75,7 @@ fn run(cli: Cli) -> Result<()> {
             hexcue::replay::write_outputs(&out, &run, !no_plots)?;
             println!(
                 "{}",
-                serde_json::to_string_pretty(&run.summary)
-                    .map_err(|e| Error::runtime(e.to_string()))?
+                serde_json::to_string_pretty(&run.summary).map_err(|e| Error::runtime(e.to_string()))?
             );
             Ok(())
         }
@@ -84,8 +83,7 @@ fn run(cli: Cli) -> Result<()> {
 }
 
 fn main() {
-    let filter = tracing_subscriber::EnvFilter::try_from_env("HEXCUE_LOG")
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let filter = tracing_subscriber::EnvFilter::try_from_env("HEXCUE_LOG").unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
     tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)

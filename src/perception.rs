@@ -16,11 +16,7 @@ pub struct CabMotion {
 /// The cab's motion for a commanded pose, its inertial acceleration and its Euler-angle rates:
 /// f_SS = L_ISᵀ (S'' - g), ω_SS = T_S⁻¹ β_S'.
 #[inline]
-pub fn cab_motion(
-    pose: &Pose,
-    accel_inertial: &Vector3<f64>,
-    euler_rates: &EulerAngles,
-) -> CabMotion {
+pub fn cab_motion(pose: &Pose, accel_inertial: &Vector3<f64>, euler_rates: &EulerAngles) -> CabMotion {
     let trig = Trig::of(pose.attitude());
     CabMotion {
         specific_force: cab_specific_force(&trig, *accel_inertial),
@@ -65,12 +61,7 @@ fn unscale(v: f64, k: f64) -> f64 {
 /// ||E_i|| of eq. 5.1: surge, sway, roll, pitch and yaw (heave is left out), each normalised by
 /// its perception threshold.
 #[inline]
-pub fn perception_error(
-    cab: &CabMotion,
-    f_aa: &Vector3<f64>,
-    w_aa: &Vector3<f64>,
-    s: &PerceptionScales,
-) -> f64 {
+pub fn perception_error(cab: &CabMotion, f_aa: &Vector3<f64>, w_aa: &Vector3<f64>, s: &PerceptionScales) -> f64 {
     let sq = |v: f64| v * v;
     let f = &cab.specific_force;
     let w = &cab.body_rates;

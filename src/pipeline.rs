@@ -8,9 +8,7 @@ use nalgebra::Vector3;
 use crate::config::Config;
 use crate::frames::Pose;
 use crate::mda::{Mda, MdaOutput};
-use crate::perception::{
-    cab_motion, perception_error, CabMotion, PerceptionScales, PerceptionStats,
-};
+use crate::perception::{cab_motion, perception_error, CabMotion, PerceptionScales, PerceptionStats};
 use crate::tuning::Tuning;
 use crate::validate::{AircraftSample, InputValidator, Rejection};
 
@@ -72,12 +70,7 @@ impl Pipeline {
         let pose = mda.pose;
         // 3. What the cab feels, and the perception error (eqs. 5.1-5.2).
         let cab = cab_motion(&pose, &mda.accel, &mda.euler_rates);
-        let perception_error = perception_error(
-            &cab,
-            &input.specific_force,
-            &input.angular_rate,
-            &self.scales,
-        );
+        let perception_error = perception_error(&cab, &input.specific_force, &input.angular_rate, &self.scales);
         self.perception.add(perception_error);
         TickResult {
             rejection,
@@ -91,14 +84,7 @@ impl Pipeline {
 }
 
 /// The aircraft sample of a scenario row.
-pub fn sample_of(
-    seq: u64,
-    t: f64,
-    f: Vector3<f64>,
-    w: Vector3<f64>,
-    alpha_deg: f64,
-    flap_deg: f64,
-) -> AircraftSample {
+pub fn sample_of(seq: u64, t: f64, f: Vector3<f64>, w: Vector3<f64>, alpha_deg: f64, flap_deg: f64) -> AircraftSample {
     AircraftSample {
         seq,
         time_s: t,

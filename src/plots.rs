@@ -96,32 +96,19 @@ fn plot_err(path: &Path, e: impl std::fmt::Display) -> Error {
 }
 
 /// Draw `panels` stacked vertically, sharing the x axis, to a PNG.
-pub fn time_history(
-    path: &Path,
-    title: &str,
-    x_label: &str,
-    panels: &[Panel],
-) -> Result<(), Error> {
+pub fn time_history(path: &Path, title: &str, x_label: &str, panels: &[Panel]) -> Result<(), Error> {
     ensure_font();
     let height = 60 + 230 * panels.len() as u32;
     let root = BitMapBackend::new(path, (1100, height)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
-    let root = root
-        .titled(title, ("sans-serif", 22))
-        .map_err(|e| plot_err(path, e))?;
+    let root = root.titled(title, ("sans-serif", 22)).map_err(|e| plot_err(path, e))?;
     let areas = root.split_evenly((panels.len(), 1));
     let (x0, x1) = panels
         .iter()
         .flat_map(|p| p.series.iter())
         .flat_map(|s| s.points.iter())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &(x, _)| {
-            (a.min(x), b.max(x))
-        });
-    let (x0, x1) = if x0.is_finite() && x1 > x0 {
-        (x0, x1)
-    } else {
-        (0.0, 1.0)
-    };
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &(x, _)| (a.min(x), b.max(x)));
+    let (x0, x1) = if x0.is_finite() && x1 > x0 { (x0, x1) } else { (0.0, 1.0) };
     for (area, panel) in areas.iter().zip(panels) {
         let (y0, y1) = range_of(panel);
         let mut chart = ChartBuilder::on(area)

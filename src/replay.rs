@@ -63,14 +63,7 @@ pub fn run(tuning: &Tuning, config: &Config, scenario: &Scenario, progress: bool
     let mut records = Vec::with_capacity(total);
     let show = progress && std::io::stderr().is_terminal() && total > 20_000;
     for (k, (t, row)) in scenario.ticks(dt).enumerate() {
-        let sample = sample_of(
-            k as u64,
-            t,
-            row.specific_force,
-            row.body_rates,
-            row.alpha_deg,
-            row.flap_deg,
-        );
+        let sample = sample_of(k as u64, t, row.specific_force, row.body_rates, row.alpha_deg, row.flap_deg);
         let r = pipeline.tick(&sample, false);
         let mut status = 0;
         if r.rejection.is_some() {
@@ -108,14 +101,7 @@ pub fn run(tuning: &Tuning, config: &Config, scenario: &Scenario, progress: bool
     if show {
         eprintln!("\rreplay {}: 100.0%{:30}", tuning.name, "");
     }
-    let summary = summarize(
-        tuning,
-        scenario,
-        &pipeline,
-        &records,
-        dt,
-        started.elapsed().as_secs_f64(),
-    );
+    let summary = summarize(tuning, scenario, &pipeline, &records, dt, started.elapsed().as_secs_f64());
     ReplayRun {
         tuning: tuning.name.clone(),
         records,
@@ -123,36 +109,16 @@ pub fn run(tuning: &Tuning, config: &Config, scenario: &Scenario, progress: bool
     }
 }
 
-fn summarize(
-    tuning: &Tuning,
-    scenario: &Scenario,
-    p: &Pipeline,
-    records: &[TickRecord],
-    dt: f64,
-    wall: f64,
-) -> serde_json::Value {
-    let max_abs =
-        |f: &dyn Fn(&TickRecord) -> f64| records.iter().map(|r| f(r).abs()).fold(0.0, f64::max);
-    let nonfinite = records
-        .iter()
-        .filter(|r| r.mda_fault || !r.pose.is_finite())
-        .count();
+fn summarize(tuning: &Tuning, scenario: &Scenario, p: &Pipeline, records: &[TickRecord], dt: f64, wall: f64) -> serde_json::Value {
+    let max_abs = |f: &dyn Fn(&TickRecord) -> f64| records.iter().map(|r| f(r).abs()).fold(0.0, f64::max);
+    let nonfinite = records.iter().filter(|r| r.mda_fault || !r.pose.is_finite()).count();
     let invalid = records.iter().filter(|r| r.rejection.is_some()).count();
     let rejections: serde_json::Map<String, serde_json::Value> = Rejection::ALL
         .iter()
-        .map(|r| {
-            (
-                r.name().to_string(),
-                json!(p.validator.rejected[*r as usize]),
-            )
-        })
+        .map(|r| (r.name().to_string(), json!(p.validator.rejected[*r as usize])))
         .collect();
     let last = records.last().map(|r| r.params).unwrap_or([0.0; 16]);
-    let params: serde_json::Map<String, serde_json::Value> = PARAM_NAMES
-        .iter()
-        .zip(last)
-        .map(|(n, v)| (n.to_string(), json!(v)))
-        .collect();
+    let params: serde_json::Map<String, serde_json::Value> = PARAM_NAMES.iter().zip(last).map(|(n, v)| (n.to_string(), json!(v))).collect();
     json!({
         "ticks": records.len(),
         "dt_s": dt,
@@ -194,17 +160,7 @@ pub fn csv_header() -> Vec<String> {
     .iter()
     .map(|s| s.to_string())
     .collect();
-    h.extend(
-        [
-            "fx_aa_mps2",
-            "fy_aa_mps2",
-            "fz_aa_mps2",
-            "p_aa_radps",
-            "q_aa_radps",
-            "r_aa_radps",
-        ]
-        .map(String::from),
-    );
+    h.extend(["fx_aa_mps2", "fy_aa_mps2", "fz_aa_mps2", "p_aa_radps", "q_aa_radps", "r_aa_radps"].map(String::from));
     h.extend(["flags", "status_flags"].map(String::from));
     h.extend(PARAM_NAMES.iter().map(|s| s.to_string()));
     h.extend(
@@ -230,8 +186,8 @@ fn write_motion_csv(path: &Path, run: &ReplayRun) -> Result<(), Error> {
         row.clear();
         let p = r.pose;
         let nums = [
-            p.x, p.y, p.z, p.roll, p.pitch, p.yaw, r.f_sim.x, r.f_sim.y, r.f_sim.z, r.w_sim.x,
-            r.w_sim.y, r.w_sim.z, r.f_aa.x, r.f_aa.y, r.f_aa.z, r.w_aa.x, r.w_aa.y, r.w_aa.z,
+            p.x, p.y, p.z, p.roll, p.pitch, p.yaw, r.f_sim.x, r.f_sim.y, r.f_sim.z, r.w_sim.x, r.w_sim.y, r.w_sim.z, r.f_aa.x, r.f_aa.y,
+            r.f_aa.z, r.w_aa.x, r.w_aa.y, r.w_aa.z,
         ];
         row.push(format!("{:.6}", r.t_s));
         row.extend(nums.iter().map(|v| format!("{v:.7e}")));
@@ -239,15 +195,9 @@ fn write_motion_csv(path: &Path, run: &ReplayRun) -> Result<(), Error> {
         row.push(r.status_flags.to_string());
         row.extend(r.params.iter().map(|v| format!("{v:.7e}")));
         row.extend(
-            [
-                r.tilt[0],
-                r.tilt[1],
-                r.tilt_rate[0],
-                r.tilt_rate[1],
-                r.perception_error,
-            ]
-            .iter()
-            .map(|v| format!("{v:.7e}")),
+            [r.tilt[0], r.tilt[1], r.tilt_rate[0], r.tilt_rate[1], r.perception_error]
+                .iter()
+                .map(|v| format!("{v:.7e}")),
         );
         w.write_record(&row).map_err(csv_err)?;
     }
@@ -263,8 +213,7 @@ pub fn write_outputs(out: &Path, run: &ReplayRun, with_plots: bool) -> Result<Ve
     write_motion_csv(&motion, run)?;
     written.push(motion);
     let summary = out.join("summary.json");
-    let text =
-        serde_json::to_string_pretty(&run.summary).map_err(|e| Error::runtime(e.to_string()))?;
+    let text = serde_json::to_string_pretty(&run.summary).map_err(|e| Error::runtime(e.to_string()))?;
     std::fs::write(&summary, text + "\n").map_err(|e| io_error(&summary, e))?;
     written.push(summary);
     if with_plots {
@@ -276,23 +225,13 @@ pub fn write_outputs(out: &Path, run: &ReplayRun, with_plots: bool) -> Result<Ve
 fn column(run: &ReplayRun, f: impl Fn(&TickRecord) -> f64) -> Vec<(f64, f64)> {
     // Plot at most ~4000 points a line: enough for the eye, quick to draw.
     let stride = (run.records.len() / 4000).max(1);
-    run.records
-        .iter()
-        .step_by(stride)
-        .map(|r| (r.t_s, f(r)))
-        .collect()
+    run.records.iter().step_by(stride).map(|r| (r.t_s, f(r))).collect()
 }
 
 /// The time histories a person would look at, aircraft and simulator on the same axes.
 pub fn write_plots(dir: &Path, run: &ReplayRun) -> Result<Vec<PathBuf>, Error> {
     std::fs::create_dir_all(dir).map_err(|e| io_error(dir, e))?;
-    let title = |what: &str| {
-        format!(
-            "{what}: {} ({})",
-            run.tuning,
-            run.summary["scenario"].as_str().unwrap_or("")
-        )
-    };
+    let title = |what: &str| format!("{what}: {} ({})", run.tuning, run.summary["scenario"].as_str().unwrap_or(""));
     let mut out = Vec::new();
 
     let forces: Vec<Panel> = ["x", "y", "z"]
@@ -329,39 +268,19 @@ pub fn write_plots(dir: &Path, run: &ReplayRun) -> Result<Vec<PathBuf>, Error> {
     plots::time_history(&p, &title("Angular rate"), "time (s)", &rates)?;
     out.push(p);
 
-    let angle_fns: [fn(&TickRecord) -> f64; 3] =
-        [|r| r.pose.roll, |r| r.pose.pitch, |r| r.pose.yaw];
+    let angle_fns: [fn(&TickRecord) -> f64; 3] = [|r| r.pose.roll, |r| r.pose.pitch, |r| r.pose.yaw];
     let angles: Vec<Panel> = ["roll", "pitch", "yaw"]
         .iter()
         .enumerate()
         .map(|(i, name)| {
-            let mut series = vec![Series::new(
-                "simulator",
-                SIMULATOR,
-                column(run, |r| angle_fns[i](r) / DEG),
-            )];
+            let mut series = vec![Series::new("simulator", SIMULATOR, column(run, |r| angle_fns[i](r) / DEG))];
             if i < 2 {
-                series.push(
-                    Series::new(
-                        "tilt coordination",
-                        PALETTE[2],
-                        column(run, |r| r.tilt[i] / DEG),
-                    )
-                    .dashed(),
-                );
+                series.push(Series::new("tilt coordination", PALETTE[2], column(run, |r| r.tilt[i] / DEG)).dashed());
             }
-            if run
-                .records
-                .first()
-                .is_some_and(|r| r.attitude_deg.is_some())
-            {
+            if run.records.first().is_some_and(|r| r.attitude_deg.is_some()) {
                 series.insert(
                     0,
-                    Series::new(
-                        "aircraft",
-                        AIRCRAFT,
-                        column(run, |r| r.attitude_deg.map_or(f64::NAN, |a| a[i])),
-                    ),
+                    Series::new("aircraft", AIRCRAFT, column(run, |r| r.attitude_deg.map_or(f64::NAN, |a| a[i]))),
                 );
             }
             Panel::new(format!("{name} (deg)"), series)
@@ -378,11 +297,7 @@ pub fn write_plots(dir: &Path, run: &ReplayRun) -> Result<Vec<PathBuf>, Error> {
         .map(|(i, axis)| {
             Panel::new(
                 format!("{axis} (m)"),
-                vec![Series::new(
-                    "simulator",
-                    SIMULATOR,
-                    column(run, |r| pos_fns[i](r)),
-                )],
+                vec![Series::new("simulator", SIMULATOR, column(run, |r| pos_fns[i](r)))],
             )
         })
         .collect();
@@ -390,25 +305,14 @@ pub fn write_plots(dir: &Path, run: &ReplayRun) -> Result<Vec<PathBuf>, Error> {
     plots::time_history(&p, &title("Platform displacement"), "time (s)", &positions)?;
     out.push(p);
 
-    let groups: [(&str, std::ops::Range<usize>); 4] = [
-        ("surge/pitch", 0..6),
-        ("sway/roll", 6..12),
-        ("heave", 12..14),
-        ("yaw", 14..16),
-    ];
+    let groups: [(&str, std::ops::Range<usize>); 4] = [("surge/pitch", 0..6), ("sway/roll", 6..12), ("heave", 12..14), ("yaw", 14..16)];
     let params: Vec<Panel> = groups
         .iter()
         .map(|(name, range)| {
             let series = range
                 .clone()
                 .enumerate()
-                .map(|(k, i)| {
-                    Series::new(
-                        PARAM_NAMES[i],
-                        PALETTE[k % PALETTE.len()],
-                        column(run, |r| r.params[i]),
-                    )
-                })
+                .map(|(k, i)| Series::new(PARAM_NAMES[i], PALETTE[k % PALETTE.len()], column(run, |r| r.params[i])))
                 .collect();
             Panel::new(format!("{name} parameters"), series)
         })
@@ -419,11 +323,7 @@ pub fn write_plots(dir: &Path, run: &ReplayRun) -> Result<Vec<PathBuf>, Error> {
 
     let perception = vec![Panel::new(
         "||E|| (eq. 5.1)",
-        vec![Series::new(
-            "perception error",
-            SIMULATOR,
-            column(run, |r| r.perception_error),
-        )],
+        vec![Series::new("perception error", SIMULATOR, column(run, |r| r.perception_error))],
     )];
     let p = dir.join("perception_error.png");
     plots::time_history(&p, &title("Perception error"), "time (s)", &perception)?;

@@ -11,9 +11,7 @@ use nalgebra::Vector3;
 
 use crate::error::InputError;
 
-pub const REQUIRED: [&str; 7] = [
-    "t_s", "fx_mps2", "fy_mps2", "fz_mps2", "p_radps", "q_radps", "r_radps",
-];
+pub const REQUIRED: [&str; 7] = ["t_s", "fx_mps2", "fy_mps2", "fz_mps2", "p_radps", "q_radps", "r_radps"];
 
 /// One row of a scenario.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -38,9 +36,7 @@ pub struct Scenario {
 
 impl Scenario {
     pub fn load(path: &Path) -> Result<Scenario, InputError> {
-        let file = std::fs::File::open(path).map_err(|e| {
-            InputError::new(path.display().to_string(), format!("cannot read: {e}"))
-        })?;
+        let file = std::fs::File::open(path).map_err(|e| InputError::new(path.display().to_string(), format!("cannot read: {e}")))?;
         Self::from_reader(&path.display().to_string(), file)
     }
 
@@ -50,10 +46,7 @@ impl Scenario {
 
     pub fn from_reader(source: &str, reader: impl std::io::Read) -> Result<Scenario, InputError> {
         let err = |line: u64, msg: String| InputError::new(source, msg).at_line(line as usize);
-        let mut csv = csv::ReaderBuilder::new()
-            .trim(csv::Trim::All)
-            .flexible(false)
-            .from_reader(reader);
+        let mut csv = csv::ReaderBuilder::new().trim(csv::Trim::All).flexible(false).from_reader(reader);
         let headers = csv
             .headers()
             .map_err(|e| err(1, format!("cannot read the header row: {e}")))?
@@ -61,8 +54,7 @@ impl Scenario {
         let find = |name: &str| headers.iter().position(|h| h == name);
         let mut required = [0usize; 7];
         for (slot, name) in required.iter_mut().zip(REQUIRED) {
-            *slot =
-                find(name).ok_or_else(|| err(1, "missing required column".into()).field(name))?;
+            *slot = find(name).ok_or_else(|| err(1, "missing required column".into()).field(name))?;
         }
         let alpha = find("alpha_deg");
         let flap = find("flap_deg");
@@ -83,17 +75,10 @@ impl Scenario {
                 raw.parse::<f64>()
                     .map_err(|_| err(line, format!("not a number: \"{raw}\"")).field(&headers[idx]))
             };
-            let v: Vec<f64> = required
-                .iter()
-                .map(|&i| cell(i))
-                .collect::<Result<_, _>>()?;
+            let v: Vec<f64> = required.iter().map(|&i| cell(i)).collect::<Result<_, _>>()?;
             let t = v[0];
             if !t.is_finite() || t <= last_t {
-                return Err(err(
-                    line,
-                    format!("time must increase strictly (previous {last_t}, here {t})"),
-                )
-                .field("t_s"));
+                return Err(err(line, format!("time must increase strictly (previous {last_t}, here {t})")).field("t_s"));
             }
             last_t = t;
             rows.push(ScenarioRow {
@@ -103,9 +88,7 @@ impl Scenario {
                 alpha_deg: alpha.map(cell).transpose()?.unwrap_or(0.0),
                 flap_deg: flap.map(cell).transpose()?.unwrap_or(0.0),
                 attitude_deg: attitude
-                    .map(|[a, b, c]| -> Result<[f64; 3], InputError> {
-                        Ok([cell(a)?, cell(b)?, cell(c)?])
-                    })
+                    .map(|[a, b, c]| -> Result<[f64; 3], InputError> { Ok([cell(a)?, cell(b)?, cell(c)?]) })
                     .transpose()?,
             });
         }

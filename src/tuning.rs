@@ -206,11 +206,7 @@ pub const MAX_NAME_BYTES: usize = 31;
 
 impl Tuning {
     /// Load a tuning by name (a stem in `tuning_dir`) or by path, applying `--set` overrides.
-    pub fn load(
-        name_or_path: &str,
-        tuning_dir: &Path,
-        overrides: &[String],
-    ) -> Result<Tuning, InputError> {
+    pub fn load(name_or_path: &str, tuning_dir: &Path, overrides: &[String]) -> Result<Tuning, InputError> {
         let path = resolve(name_or_path, tuning_dir)?;
         Self::load_file(&path, overrides)
     }
@@ -221,10 +217,7 @@ impl Tuning {
         for o in overrides {
             doc.apply_override(o)?;
         }
-        let stem = path
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default();
+        let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
         Self::from_document(&doc, &stem)
     }
 
@@ -269,26 +262,11 @@ impl Tuning {
                 ))
             }
         };
-        let ctx = Context {
-            algorithm,
-            gradient,
-        };
-        let surge = root
-            .opt_table("surge")?
-            .map(|t| read_coupled(&t, &ctx))
-            .transpose()?;
-        let sway = root
-            .opt_table("sway")?
-            .map(|t| read_coupled(&t, &ctx))
-            .transpose()?;
-        let heave = root
-            .opt_table("heave")?
-            .map(|t| read_heave(&t, &ctx))
-            .transpose()?;
-        let yaw = root
-            .opt_table("yaw")?
-            .map(|t| read_yaw(&t, &ctx))
-            .transpose()?;
+        let ctx = Context { algorithm, gradient };
+        let surge = root.opt_table("surge")?.map(|t| read_coupled(&t, &ctx)).transpose()?;
+        let sway = root.opt_table("sway")?.map(|t| read_coupled(&t, &ctx)).transpose()?;
+        let heave = root.opt_table("heave")?.map(|t| read_heave(&t, &ctx)).transpose()?;
+        let yaw = root.opt_table("yaw")?.map(|t| read_yaw(&t, &ctx)).transpose()?;
         root.finish()?;
         Ok(Tuning {
             name,
@@ -311,10 +289,7 @@ impl Tuning {
                 .iter()
                 .chain(self.sway.iter())
                 .any(|c| c.params.iter().any(|p| p.adapts()))
-                || self
-                    .heave
-                    .iter()
-                    .any(|h| h.params.iter().any(|p| p.adapts()))
+                || self.heave.iter().any(|h| h.params.iter().any(|p| p.adapts()))
                 || self.yaw.iter().any(|y| y.params.iter().any(|p| p.adapts())))
     }
 }
@@ -355,12 +330,8 @@ fn list_stems(dir: &Path) -> Vec<String> {
 
 /// Load and validate every tuning of a directory; one bad file refuses the whole directory.
 pub fn load_dir(dir: &Path) -> Result<BTreeMap<String, Tuning>, InputError> {
-    let entries = std::fs::read_dir(dir).map_err(|e| {
-        InputError::new(
-            dir.display().to_string(),
-            format!("cannot read the tuning directory: {e}"),
-        )
-    })?;
+    let entries =
+        std::fs::read_dir(dir).map_err(|e| InputError::new(dir.display().to_string(), format!("cannot read the tuning directory: {e}")))?;
     let mut paths: Vec<PathBuf> = entries
         .flatten()
         .map(|e| e.path())
@@ -406,10 +377,7 @@ fn frequency_or(t: &TableReader<'_>, key: &str, default: f64) -> Result<f64, Inp
 fn damping(t: &TableReader<'_>, key: &str) -> Result<f64, InputError> {
     let v = t.f64(key)?;
     if v <= 0.0 {
-        return Err(t.error_at(
-            key,
-            format!("a damping ratio must be greater than 0, found {v}"),
-        ));
+        return Err(t.error_at(key, format!("a damping ratio must be greater than 0, found {v}")));
     }
     Ok(v)
 }
@@ -431,13 +399,7 @@ fn order(t: &TableReader<'_>, key: &str) -> Result<u8, InputError> {
 }
 
 /// Read P_i0 (or its named baseline), G_i and ΔP_i; refuse a step size without its delta.
-fn adaptive(
-    t: &TableReader<'_>,
-    i: usize,
-    baseline: f64,
-    ctx: &Context,
-    analytical_ok: bool,
-) -> Result<AdaptiveParam, InputError> {
+fn adaptive(t: &TableReader<'_>, i: usize, baseline: f64, ctx: &Context, analytical_ok: bool) -> Result<AdaptiveParam, InputError> {
     let g_key = format!("G{i}");
     let d_key = format!("dP{i}");
     let step = t.f64_or(&g_key, 0.0)?;
@@ -447,10 +409,7 @@ fn adaptive(
         if ctx.algorithm != Algorithm::Adaptive {
             return Err(t.error_at(
                 &g_key,
-                format!(
-                    "a step size needs algorithm = \"adaptive\", not \"{}\"",
-                    ctx.algorithm.as_str()
-                ),
+                format!("a step size needs algorithm = \"adaptive\", not \"{}\"", ctx.algorithm.as_str()),
             ));
         }
         if ctx.gradient == Gradient::Analytical && !analytical_ok {
@@ -461,17 +420,9 @@ fn adaptive(
         }
         match delta {
             None if ctx.gradient == Gradient::Numerical => {
-                return Err(t.error_at(
-                    &g_key,
-                    format!("step size {g_key} = {step} is given without its delta {d_key}"),
-                ))
+                return Err(t.error_at(&g_key, format!("step size {g_key} = {step} is given without its delta {d_key}")))
             }
-            Some(d) if d <= 0.0 => {
-                return Err(t.error_at(
-                    &d_key,
-                    format!("a perturbation must be greater than 0, found {d}"),
-                ))
-            }
+            Some(d) if d <= 0.0 => return Err(t.error_at(&d_key, format!("a perturbation must be greater than 0, found {d}"))),
             _ => {}
         }
     }
@@ -495,21 +446,13 @@ fn weights<const N: usize>(t: &TableReader<'_>) -> Result<[f64; N], InputError> 
 fn refuse_body_keys(t: &TableReader<'_>, ctx: &Context) -> Result<(), InputError> {
     if ctx.algorithm != Algorithm::BodyFrame {
         if let Some(k) = t.keys().into_iter().find(|k| k.ends_with("_b")) {
-            return Err(t.error_at(
-                k,
-                "body-frame filter keys (suffix _b) need algorithm = \"body-frame\"",
-            ));
+            return Err(t.error_at(k, "body-frame filter keys (suffix _b) need algorithm = \"body-frame\""));
         }
     }
     Ok(())
 }
 
-fn read_rotational(
-    t: &TableReader<'_>,
-    zeta_key: &str,
-    omega_key: &str,
-    order_key: &str,
-) -> Result<RotationalHp, InputError> {
+fn read_rotational(t: &TableReader<'_>, zeta_key: &str, omega_key: &str, order_key: &str) -> Result<RotationalHp, InputError> {
     let order = order(t, order_key)?;
     let omega = frequency(t, omega_key)?;
     let zeta = if order == 2 {
@@ -520,12 +463,7 @@ fn read_rotational(
     Ok(RotationalHp { order, zeta, omega })
 }
 
-fn read_translational(
-    t: &TableReader<'_>,
-    zeta_key: &str,
-    omega_key: &str,
-    omega_b_key: &str,
-) -> Result<TranslationalHp, InputError> {
+fn read_translational(t: &TableReader<'_>, zeta_key: &str, omega_key: &str, omega_b_key: &str) -> Result<TranslationalHp, InputError> {
     Ok(TranslationalHp {
         zeta: damping(t, zeta_key)?,
         omega: frequency(t, omega_key)?,
@@ -546,7 +484,10 @@ fn read_coupled(t: &TableReader<'_>, ctx: &Context) -> Result<CoupledTuning, Inp
         let z = damping(t, "zeta_lp")?;
         let b = frequency(t, "omega_lpb")?;
         if b <= 0.0 {
-            return Err(t.error_at("omega_lpb", "the first-order low-pass break must be greater than 0 when tilt coordination is on"));
+            return Err(t.error_at(
+                "omega_lpb",
+                "the first-order low-pass break must be greater than 0 when tilt coordination is on",
+            ));
         }
         (z, b)
     } else {
@@ -554,10 +495,7 @@ fn read_coupled(t: &TableReader<'_>, ctx: &Context) -> Result<CoupledTuning, Inp
     };
     let tilt_rate_limit = t.f64_or("tilt_rate_limit", TILT_RATE_LIMIT_RADPS)?;
     let tilt_accel_limit = t.f64_or("tilt_accel_limit", TILT_ACCEL_LIMIT_RADPS2)?;
-    for (k, v) in [
-        ("tilt_rate_limit", tilt_rate_limit),
-        ("tilt_accel_limit", tilt_accel_limit),
-    ] {
+    for (k, v) in [("tilt_rate_limit", tilt_rate_limit), ("tilt_accel_limit", tilt_accel_limit)] {
         if v <= 0.0 {
             return Err(t.error_at(k, format!("a limit must be greater than 0, found {v}")));
         }
@@ -579,10 +517,7 @@ fn read_coupled(t: &TableReader<'_>, ctx: &Context) -> Result<CoupledTuning, Inp
         step: 0.0,
         delta: 0.0,
     }; 6];
-    for (slot, (&i, &b)) in params
-        .iter_mut()
-        .zip(COUPLED_PARAM_INDEX.iter().zip(baselines.iter()))
-    {
+    for (slot, (&i, &b)) in params.iter_mut().zip(COUPLED_PARAM_INDEX.iter().zip(baselines.iter())) {
         *slot = adaptive(t, i, b, ctx, i == 1)?;
     }
     let weights = weights::<14>(t)?;
@@ -620,18 +555,10 @@ fn read_heave(t: &TableReader<'_>, ctx: &Context) -> Result<HeaveTuning, InputEr
     let omega_hp = frequency(t, "omega_hp")?;
     let omega_hpb = frequency_or(t, "omega_hpb", 0.0)?;
     let p10 = t.f64_or("P10", 1.0)?;
-    let params = [
-        adaptive(t, 1, p10, ctx, true)?,
-        adaptive(t, 2, omega_hp, ctx, false)?,
-    ];
+    let params = [adaptive(t, 1, p10, ctx, true)?, adaptive(t, 2, omega_hp, ctx, false)?];
     let weights = weights::<5>(t)?;
     let body = if ctx.algorithm == Algorithm::BodyFrame {
-        Some(read_translational(
-            t,
-            "zeta_hp_b",
-            "omega_hp_b",
-            "omega_hpb_b",
-        )?)
+        Some(read_translational(t, "zeta_hp_b", "omega_hp_b", "omega_hpb_b")?)
     } else {
         None
     };
@@ -651,10 +578,7 @@ fn read_yaw(t: &TableReader<'_>, ctx: &Context) -> Result<YawTuning, InputError>
     let kw = scale(t, "kw", None)?;
     let rot = read_rotational(t, "zeta_hp", "omega_hp", "order")?;
     let p10 = t.f64_or("P10", 1.0)?;
-    let params = [
-        adaptive(t, 1, p10, ctx, false)?,
-        adaptive(t, 2, rot.omega, ctx, false)?,
-    ];
+    let params = [adaptive(t, 1, p10, ctx, false)?, adaptive(t, 2, rot.omega, ctx, false)?];
     let weights = weights::<5>(t)?;
     let body = if ctx.algorithm == Algorithm::BodyFrame {
         Some(read_rotational(t, "zeta_hp_b", "omega_hp_b", "order_b")?)

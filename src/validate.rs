@@ -110,10 +110,7 @@ impl InputValidator {
         if !finite {
             return Err(Rejection::NonFinite);
         }
-        if s.specific_force
-            .iter()
-            .any(|v| v.abs() > l.max_specific_force_mps2)
-        {
+        if s.specific_force.iter().any(|v| v.abs() > l.max_specific_force_mps2) {
             return Err(Rejection::SpecificForce);
         }
         if s.angular_rate.iter().any(|v| v.abs() > l.max_rate_radps) {

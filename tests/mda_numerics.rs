@@ -11,12 +11,7 @@ use hexcue::scenario::Scenario;
 use hexcue::tuning::{TranslationalHp, Tuning};
 use nalgebra::{Complex, Vector3};
 
-fn run(
-    t: &Tuning,
-    dt: f64,
-    seconds: f64,
-    input: impl Fn(f64) -> (Vector3<f64>, Vector3<f64>),
-) -> Vec<(f64, MdaOutput)> {
+fn run(t: &Tuning, dt: f64, seconds: f64, input: impl Fn(f64) -> (Vector3<f64>, Vector3<f64>)) -> Vec<(f64, MdaOutput)> {
     let mut mda = Mda::new(t, &common::config().capabilities, dt);
     let n = (seconds / dt).round() as usize;
     (0..n)
@@ -83,18 +78,14 @@ fn classical_channels_match_their_transfer_functions_at_1_rad_s() {
         let felt = |o: &MdaOutput| cab_motion(&o.pose, &o.accel, &o.euler_rates).specific_force;
 
         // Surge and sway: the total specific force of eq. 7.1, kf (LP + (1 - LP) HP).
-        for (axis, c) in [
-            (0usize, t.surge.as_ref().unwrap()),
-            (1, t.sway.as_ref().unwrap()),
-        ] {
+        for (axis, c) in [(0usize, t.surge.as_ref().unwrap()), (1, t.sway.as_ref().unwrap())] {
             let out = run(&t, TICK_DT_S, secs, |time| {
                 let mut f = Vector3::new(0.0, 0.0, level);
                 f[axis] = a * time.sin();
                 (f, Vector3::zeros())
             });
             let hp = translational(&c.baseline_translational(), j1);
-            let lp =
-                TiltLowPass::new(c.zeta_lp, c.omega_lpb, 1.0, 1.0).response(j1, 1.0, c.omega_lp());
+            let lp = TiltLowPass::new(c.zeta_lp, c.omega_lpb, 1.0, 1.0).response(j1, 1.0, c.omega_lp());
             let expected = c.kf * (lp + (1.0 - lp) * hp);
             assert_close(
                 &format!("{name} axis {axis}"),
@@ -108,10 +99,7 @@ fn classical_channels_match_their_transfer_functions_at_1_rad_s() {
         // input alone moves it by several percent.)
         let h = t.heave.as_ref().unwrap();
         let out = run(&t, TICK_DT_S, secs, |time| {
-            (
-                Vector3::new(0.0, 0.0, level + a * time.sin()),
-                Vector3::zeros(),
-            )
+            (Vector3::new(0.0, 0.0, level + a * time.sin()), Vector3::zeros())
         });
         let expected = h.kf * translational(&h.baseline(), j1) / (j1 * j1);
         assert_close(
@@ -135,12 +123,7 @@ fn classical_channels_match_their_transfer_functions_at_1_rad_s() {
                 t.surge.as_ref().unwrap().kw,
                 t.surge.as_ref().unwrap().baseline_rotational(),
             ),
-            (
-                "yaw",
-                2,
-                t.yaw.as_ref().unwrap().kw,
-                t.yaw.as_ref().unwrap().baseline(),
-            ),
+            ("yaw", 2, t.yaw.as_ref().unwrap().kw, t.yaw.as_ref().unwrap().baseline()),
         ];
         for (axis_name, axis, kw, rot) in rotations {
             let out = run(&t, TICK_DT_S, secs, |time| {
@@ -148,8 +131,7 @@ fn classical_channels_match_their_transfer_functions_at_1_rad_s() {
                 w[axis] = a * time.cos();
                 (Vector3::new(0.0, 0.0, level), w)
             });
-            let expected =
-                kw * RotationalHighPass::new(rot.order, rot.zeta).response(j1, 1.0, rot.omega);
+            let expected = kw * RotationalHighPass::new(rot.order, rot.zeta).response(j1, 1.0, rot.omega);
             let angle = |o: &MdaOutput| [o.pose.roll, o.pose.pitch, o.pose.yaw][axis];
             assert_close(
                 &format!("{name} {axis_name} (order {})", rot.order),
@@ -182,15 +164,10 @@ fn halving_the_time_step_changes_the_surge_step_response_by_little() {
     for name in ["classical-s1", "body-frame-s1", "s1-f", "s2-c"] {
         let t = common::tuning(name, &[]);
         for (what, f) in [
-            (
-                "surge acceleration",
-                (|o: &MdaOutput| o.accel.x) as fn(&MdaOutput) -> f64,
-            ),
+            ("surge acceleration", (|o: &MdaOutput| o.accel.x) as fn(&MdaOutput) -> f64),
             ("surge displacement", |o: &MdaOutput| o.pose.x),
             ("felt surge force", |o: &MdaOutput| {
-                cab_motion(&o.pose, &o.accel, &o.euler_rates)
-                    .specific_force
-                    .x
+                cab_motion(&o.pose, &o.accel, &o.euler_rates).specific_force.x
             }),
         ] {
             let (diff, peak) = max_step_difference(&t, f);
@@ -229,29 +206,22 @@ fn adaptive_with_zero_step_sizes_is_the_classical_mda() {
             ["surge", "sway", "heave", "yaw"].map(|s| format!("{s}.{key}=0"))
         })
         .collect();
-    let mut adaptive_doc =
-        hexcue::config::document::Document::parse("s1-c zero steps", &text).unwrap();
+    let mut adaptive_doc = hexcue::config::document::Document::parse("s1-c zero steps", &text).unwrap();
     let mut applied = Vec::new();
     for o in &zero_steps {
         // Only the keys each table has: an override of a key a table lacks would be refused.
         let (path, _) = o.split_once('=').unwrap();
         let (sec, key) = path.split_once('.').unwrap();
-        let section_has_key = text.split(&format!("[{sec}]")).nth(1).is_some_and(|rest| {
-            rest.split("\n[")
-                .next()
-                .unwrap()
-                .lines()
-                .any(|l| l.starts_with(&format!("{key} ")))
-        });
+        let section_has_key = text
+            .split(&format!("[{sec}]"))
+            .nth(1)
+            .is_some_and(|rest| rest.split("\n[").next().unwrap().lines().any(|l| l.starts_with(&format!("{key} "))));
         if section_has_key {
             adaptive_doc.apply_override(o).unwrap();
             applied.push(o.clone());
         }
     }
-    assert!(
-        applied.len() >= 6,
-        "expected the step sizes of every table, got {applied:?}"
-    );
+    assert!(applied.len() >= 6, "expected the step sizes of every table, got {applied:?}");
     let adaptive = Tuning::load_file(&dir.join("s1-c.toml"), &applied).unwrap();
     assert_eq!(adaptive.algorithm, hexcue::tuning::Algorithm::Adaptive);
     assert!(!adaptive.adapts());

@@ -57,10 +57,7 @@ fn new_algorithm_error_falls_as_w0_rises() {
 
 #[test]
 fn analytical_algorithm_stalls() {
-    let runs: Vec<StepRun> = WEIGHTS
-        .iter()
-        .map(|&w| fly("surge-step-a5-analytical", w))
-        .collect();
+    let runs: Vec<StepRun> = WEIGHTS.iter().map(|&w| fly("surge-step-a5-analytical", w)).collect();
     let numerical = fly("surge-step-a5", 0.10);
     for (w, r) in WEIGHTS.iter().zip(&runs) {
         // The adaptation rate tends to zero: over the last 5 s Px1 moves by less than 1e-4 / s.

@@ -37,23 +37,13 @@ fn sustained_inputs_wash_out_to_neutral() {
             ("surge", SURGE, Vector3::zeros()),
             ("sway", SWAY, Vector3::zeros()),
             ("heave", HEAVE, Vector3::zeros()),
-            (
-                "roll rate",
-                Vector3::new(0.0, 0.0, -GRAVITY_MPS2),
-                Vector3::new(0.1, 0.0, 0.0),
-            ),
+            ("roll rate", Vector3::new(0.0, 0.0, -GRAVITY_MPS2), Vector3::new(0.1, 0.0, 0.0)),
         ] {
             let (out, _) = fly(tuning, 60.0, f, w);
             let peak = out.iter().map(displacement).fold(0.0, f64::max);
             let last = displacement(out.last().unwrap());
-            assert!(
-                peak > 1e-3,
-                "{tuning} {name}: the platform must move at first (peak {peak} m)"
-            );
-            assert!(
-                last < 1e-3,
-                "{tuning} {name}: {last} m from neutral after 60 s"
-            );
+            assert!(peak > 1e-3, "{tuning} {name}: the platform must move at first (peak {peak} m)");
+            assert!(last < 1e-3, "{tuning} {name}: {last} m from neutral after 60 s");
         }
     }
 }
@@ -80,25 +70,16 @@ fn steady_tilt_matches_the_sustained_force() {
 #[test]
 fn tilt_rate_and_acceleration_stay_within_limits() {
     // A large sustained force drives tilt coordination into its rate limit.
-    for f in [
-        Vector3::new(8.0, -6.0, -GRAVITY_MPS2),
-        Vector3::new(-20.0, 20.0, -GRAVITY_MPS2),
-    ] {
+    for f in [Vector3::new(8.0, -6.0, -GRAVITY_MPS2), Vector3::new(-20.0, 20.0, -GRAVITY_MPS2)] {
         let (out, _) = fly("classical-s1", 30.0, f, Vector3::zeros());
         let mut reached = 0.0f64;
         for pair in out.windows(2) {
             for axis in 0..2 {
                 let rate = pair[1].tilt_rate[axis];
                 reached = reached.max(rate.abs());
-                assert!(
-                    rate.abs() <= TILT_RATE_LIMIT_RADPS + 1e-12,
-                    "tilt rate {rate}"
-                );
+                assert!(rate.abs() <= TILT_RATE_LIMIT_RADPS + 1e-12, "tilt rate {rate}");
                 let accel = (pair[1].tilt_rate[axis] - pair[0].tilt_rate[axis]) / TICK_DT_S;
-                assert!(
-                    accel.abs() <= TILT_ACCEL_LIMIT_RADPS2 * (1.0 + 1e-9),
-                    "tilt acceleration {accel}"
-                );
+                assert!(accel.abs() <= TILT_ACCEL_LIMIT_RADPS2 * (1.0 + 1e-9), "tilt acceleration {accel}");
             }
         }
         assert!(

@@ -57,11 +57,7 @@ pub struct Document {
 }
 
 fn line_of(text: &str, offset: usize) -> usize {
-    text.as_bytes()[..offset.min(text.len())]
-        .iter()
-        .filter(|&&b| b == b'\n')
-        .count()
-        + 1
+    text.as_bytes()[..offset.min(text.len())].iter().filter(|&&b| b == b'\n').count() + 1
 }
 
 fn parse_number(raw: &str) -> Option<f64> {
@@ -80,10 +76,7 @@ fn convert(text: &str, value: &DeValue<'_>, line: usize) -> Value {
         DeValue::Integer(i) => {
             let cleaned: String = i.as_str().chars().filter(|&c| c != '_').collect();
             let parsed = i64::from_str_radix(
-                cleaned
-                    .trim_start_matches("0x")
-                    .trim_start_matches("0o")
-                    .trim_start_matches("0b"),
+                cleaned.trim_start_matches("0x").trim_start_matches("0o").trim_start_matches("0b"),
                 i.radix(),
             );
             match parsed {
@@ -147,9 +140,7 @@ impl Document {
 
     /// Read a file from disk and parse it.
     pub fn read(path: &std::path::Path) -> Result<Self, InputError> {
-        let text = std::fs::read_to_string(path).map_err(|e| {
-            InputError::new(path.display().to_string(), format!("cannot read: {e}"))
-        })?;
+        let text = std::fs::read_to_string(path).map_err(|e| InputError::new(path.display().to_string(), format!("cannot read: {e}")))?;
         Self::parse(path.display().to_string(), &text)
     }
 
@@ -171,21 +162,14 @@ impl Document {
         let mut table = &mut self.root;
         for (i, key) in path.iter().enumerate() {
             let Value::Table(entries) = &mut table.value else {
-                return Err(InputError::new(
-                    origin,
-                    format!("`{}` is not a table", path[..i].join(".")),
-                ));
+                return Err(InputError::new(origin, format!("`{}` is not a table", path[..i].join("."))));
             };
             let last = i + 1 == path.len();
             let pos = entries.iter().position(|(k, _)| k == key);
             let idx = match pos {
                 Some(p) => p,
                 None => {
-                    let v = if last {
-                        Value::Bool(false)
-                    } else {
-                        Value::Table(Vec::new())
-                    };
+                    let v = if last { Value::Bool(false) } else { Value::Table(Vec::new()) };
                     entries.push((
                         key.to_string(),
                         Node {
@@ -251,19 +235,11 @@ impl<'a> TableReader<'a> {
 
     /// An error about `key` (or about this table, if the key is absent), naming its origin.
     pub fn error_at(&self, key: &str, message: impl Into<String>) -> InputError {
-        let origin = self
-            .get(key)
-            .map(|n| &n.origin)
-            .unwrap_or(&self.node.origin);
+        let origin = self.get(key).map(|n| &n.origin).unwrap_or(&self.node.origin);
         self.error_with_origin(origin, key, message)
     }
 
-    fn error_with_origin(
-        &self,
-        origin: &Origin,
-        key: &str,
-        message: impl Into<String>,
-    ) -> InputError {
+    fn error_with_origin(&self, origin: &Origin, key: &str, message: impl Into<String>) -> InputError {
         let e = match origin {
             Origin::Line(l) => InputError::new(self.doc.source.clone(), message).at_line(*l),
             Origin::Override(o) => InputError::new(o.clone(), message),
@@ -272,10 +248,7 @@ impl<'a> TableReader<'a> {
     }
 
     fn get(&self, key: &str) -> Option<&'a Node> {
-        self.entries()
-            .iter()
-            .find(|(k, _)| k == key)
-            .map(|(_, n)| n)
+        self.entries().iter().find(|(k, _)| k == key).map(|(_, n)| n)
     }
 
     pub fn has(&self, key: &str) -> bool {
@@ -306,11 +279,7 @@ impl<'a> TableReader<'a> {
         match node.value {
             Value::Float(v) => Ok(v),
             Value::Integer(v) => Ok(v as f64),
-            ref other => Err(self.error_with_origin(
-                &node.origin,
-                key,
-                format!("expected a number, found {}", other.type_name()),
-            )),
+            ref other => Err(self.error_with_origin(&node.origin, key, format!("expected a number, found {}", other.type_name()))),
         }
     }
 
@@ -319,11 +288,7 @@ impl<'a> TableReader<'a> {
         let node = self.take(key).ok_or_else(|| self.missing(key))?;
         let v = self.number(key, node)?;
         if !v.is_finite() {
-            return Err(self.error_with_origin(
-                &node.origin,
-                key,
-                format!("must be a finite number, found {v}"),
-            ));
+            return Err(self.error_with_origin(&node.origin, key, format!("must be a finite number, found {v}")));
         }
         Ok(v)
     }
@@ -348,11 +313,7 @@ impl<'a> TableReader<'a> {
         match node.value {
             Value::Integer(v) => Ok(v),
             Value::Float(v) if v.fract() == 0.0 && v.is_finite() => Ok(v as i64),
-            ref other => Err(self.error_with_origin(
-                &node.origin,
-                key,
-                format!("expected an integer, found {}", other.type_name()),
-            )),
+            ref other => Err(self.error_with_origin(&node.origin, key, format!("expected an integer, found {}", other.type_name()))),
         }
     }
 
@@ -369,11 +330,7 @@ impl<'a> TableReader<'a> {
             None => Ok(default),
             Some(node) => match node.value {
                 Value::Bool(b) => Ok(b),
-                ref other => Err(self.error_with_origin(
-                    &node.origin,
-                    key,
-                    format!("expected true or false, found {}", other.type_name()),
-                )),
+                ref other => Err(self.error_with_origin(&node.origin, key, format!("expected true or false, found {}", other.type_name()))),
             },
         }
     }
@@ -383,11 +340,7 @@ impl<'a> TableReader<'a> {
         let node = self.take(key).ok_or_else(|| self.missing(key))?;
         match &node.value {
             Value::Str(s) => Ok(s),
-            other => Err(self.error_with_origin(
-                &node.origin,
-                key,
-                format!("expected a string, found {}", other.type_name()),
-            )),
+            other => Err(self.error_with_origin(&node.origin, key, format!("expected a string, found {}", other.type_name()))),
         }
     }
 
@@ -407,11 +360,7 @@ impl<'a> TableReader<'a> {
 
     fn numbers_of(&self, key: &str, node: &Node) -> Result<Vec<f64>, InputError> {
         let Value::Array(items) = &node.value else {
-            return Err(self.error_with_origin(
-                &node.origin,
-                key,
-                format!("expected an array, found {}", node.value.type_name()),
-            ));
+            return Err(self.error_with_origin(&node.origin, key, format!("expected an array, found {}", node.value.type_name())));
         };
         items
             .iter()
@@ -420,11 +369,7 @@ impl<'a> TableReader<'a> {
                 if v.is_finite() {
                     Ok(v)
                 } else {
-                    Err(self.error_with_origin(
-                        &item.origin,
-                        key,
-                        format!("must be finite, found {v}"),
-                    ))
+                    Err(self.error_with_origin(&item.origin, key, format!("must be finite, found {v}")))
                 }
             })
             .collect()
@@ -437,21 +382,14 @@ impl<'a> TableReader<'a> {
             return Err(self.error_with_origin(
                 &node.origin,
                 key,
-                format!(
-                    "expected an array of arrays, found {}",
-                    node.value.type_name()
-                ),
+                format!("expected an array of arrays, found {}", node.value.type_name()),
             ));
         };
         rows.iter()
             .map(|row| {
                 let v = self.numbers_of(key, row)?;
                 if v.len() != width {
-                    return Err(self.error_with_origin(
-                        &row.origin,
-                        key,
-                        format!("expected {width} numbers, found {}", v.len()),
-                    ));
+                    return Err(self.error_with_origin(&row.origin, key, format!("expected {width} numbers, found {}", v.len())));
                 }
                 Ok(v)
             })
@@ -463,11 +401,7 @@ impl<'a> TableReader<'a> {
         let node = self.take(key).ok_or_else(|| self.missing(key))?;
         match node.value {
             Value::Table(_) => Ok(TableReader::new(self.doc, node, self.key_path(key))),
-            ref other => Err(self.error_with_origin(
-                &node.origin,
-                key,
-                format!("expected a table, found {}", other.type_name()),
-            )),
+            ref other => Err(self.error_with_origin(&node.origin, key, format!("expected a table, found {}", other.type_name()))),
         }
     }
 
@@ -517,16 +451,8 @@ mod tests {
     #[test]
     fn reports_missing_key_at_table() {
         let doc = Document::parse("t.toml", TEXT).unwrap();
-        let e = doc
-            .root()
-            .table("surge")
-            .unwrap()
-            .f64("zeta_hp")
-            .unwrap_err();
-        assert_eq!(
-            e.to_string(),
-            "t.toml:3: surge.zeta_hp: missing required key"
-        );
+        let e = doc.root().table("surge").unwrap().f64("zeta_hp").unwrap_err();
+        assert_eq!(e.to_string(), "t.toml:3: surge.zeta_hp: missing required key");
     }
 
     #[test]
@@ -534,10 +460,7 @@ mod tests {
         let mut doc = Document::parse("t.toml", TEXT).unwrap();
         doc.apply_override("surge.kf=nan").unwrap();
         let e = doc.root().table("surge").unwrap().f64("kf").unwrap_err();
-        assert_eq!(
-            e.to_string(),
-            "--set surge.kf=nan: surge.kf: must be a finite number, found NaN"
-        );
+        assert_eq!(e.to_string(), "--set surge.kf=nan: surge.kf: must be a finite number, found NaN");
     }
 
     #[test]

@@ -127,16 +127,8 @@ impl Config {
         let root = doc.root();
         let service = root.table("service")?;
         let prefix = service.str("prefix")?.to_string();
-        if prefix.is_empty()
-            || prefix.len() > 64
-            || !prefix
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || "-_./".contains(c))
-        {
-            return Err(service.error_at(
-                "prefix",
-                "must be 1 to 64 characters of letters, digits, - _ . /",
-            ));
+        if prefix.is_empty() || prefix.len() > 64 || !prefix.chars().all(|c| c.is_ascii_alphanumeric() || "-_./".contains(c)) {
+            return Err(service.error_at("prefix", "must be 1 to 64 characters of letters, digits, - _ . /"));
         }
         service.finish()?;
 
@@ -190,13 +182,7 @@ impl Config {
             realtime_priority: l.i64_or("realtime_priority", 0)? as i32,
             cpu_affinity: l
                 .f64_array("cpu_affinity")
-                .or_else(|e| {
-                    if l.has("cpu_affinity") {
-                        Err(e)
-                    } else {
-                        Ok(Vec::new())
-                    }
-                })?
+                .or_else(|e| if l.has("cpu_affinity") { Err(e) } else { Ok(Vec::new()) })?
                 .into_iter()
                 .map(|c| c as usize)
                 .collect(),

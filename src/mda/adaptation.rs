@@ -26,9 +26,7 @@
 
 use nalgebra::Vector3;
 
-use super::coupled::{
-    CoupledChannel, CoupledInput, CoupledMotion, CoupledState, P1, P2, P4, P5, P7, P8,
-};
+use super::coupled::{CoupledChannel, CoupledInput, CoupledMotion, CoupledState, P1, P2, P4, P5, P7, P8};
 use super::washout::{ChannelInputs, Washout, WashoutState};
 use crate::constants::F_THRES_MPS2;
 use crate::frames::EulerAngles;
@@ -71,34 +69,17 @@ fn own_channel(
     f1: f64,
     dt: f64,
 ) -> f64 {
-    let mut j = [
-        c.cost(param, nominal, f1, nominal.s_acc, c.p[param]),
-        0.0,
-        0.0,
-    ];
+    let mut j = [c.cost(param, nominal, f1, nominal.s_acc, c.p[param]), 0.0, 0.0];
     for (k, m) in MULTIPLES.into_iter().enumerate() {
         let x_p = c.perturbed_step(param, m, x_t, next, held, dt);
         let p_p = c.perturbed(param, m);
-        j[k + 1] = c.cost(
-            param,
-            &c.motion(&x_p, at_next, &p_p),
-            f1,
-            nominal.s_acc,
-            p_p[param],
-        );
+        j[k + 1] = c.cost(param, &c.motion(&x_p, at_next, &p_p), f1, nominal.s_acc, p_p[param]);
     }
     descend(c.p[param], c.step_size[param], c.delta[param], dt, j)
 }
 
 /// The new numerical adaptation of Chapter 6.
-pub fn numerical(
-    w: &mut Washout,
-    now: &WashoutState,
-    next: &WashoutState,
-    held: &ChannelInputs,
-    f1: &Vector3<f64>,
-    w1: &Vector3<f64>,
-) {
+pub fn numerical(w: &mut Washout, now: &WashoutState, next: &WashoutState, held: &ChannelInputs, f1: &Vector3<f64>, w1: &Vector3<f64>) {
     let dt = w.dt;
     let at_next = ChannelInputs::at_angles(next.angles(), f1, w1);
     let m_surge = w.surge.motion(&next.surge, &at_next.surge, &w.surge.p);
@@ -128,17 +109,7 @@ pub fn numerical(
             );
         }
         if w.sway.step_size[param] != 0.0 {
-            p_sway[param] = own_channel(
-                &w.sway,
-                param,
-                &now.sway,
-                &next.sway,
-                &held.sway,
-                &at_next.sway,
-                &m_sway,
-                f1.y,
-                dt,
-            );
+            p_sway[param] = own_channel(&w.sway, param, &now.sway, &next.sway, &held.sway, &at_next.sway, &m_sway, f1.y, dt);
         }
     }
     for i in 0..2 {
@@ -163,30 +134,12 @@ pub fn numerical(
         if !surge_adapts && !sway_adapts && !yaw_adapts {
             continue;
         }
-        let mut j_surge = [
-            w.surge
-                .cost(param, &m_surge, f1.x, m_surge.s_acc, w.surge.p[param]),
-            0.0,
-            0.0,
-        ];
-        let mut j_sway = [
-            w.sway
-                .cost(param, &m_sway, f1.y, m_sway.s_acc, w.sway.p[param]),
-            0.0,
-            0.0,
-        ];
-        let mut j_yaw = [
-            yaw_param.map_or(0.0, |k| w.yaw.cost(k, &m_yaw, w.yaw.p[k])),
-            0.0,
-            0.0,
-        ];
+        let mut j_surge = [w.surge.cost(param, &m_surge, f1.x, m_surge.s_acc, w.surge.p[param]), 0.0, 0.0];
+        let mut j_sway = [w.sway.cost(param, &m_sway, f1.y, m_sway.s_acc, w.sway.p[param]), 0.0, 0.0];
+        let mut j_yaw = [yaw_param.map_or(0.0, |k| w.yaw.cost(k, &m_yaw, w.yaw.p[k])), 0.0, 0.0];
         for (k, m) in MULTIPLES.into_iter().enumerate() {
-            let x_surge =
-                w.surge
-                    .perturbed_step(param, m, &now.surge, &next.surge, &held.surge, dt);
-            let x_sway = w
-                .sway
-                .perturbed_step(param, m, &now.sway, &next.sway, &held.sway, dt);
+            let x_surge = w.surge.perturbed_step(param, m, &now.surge, &next.surge, &held.surge, dt);
+            let x_sway = w.sway.perturbed_step(param, m, &now.sway, &next.sway, &held.sway, dt);
             let (x_yaw, pp_yaw) = match yaw_param {
                 Some(i) => {
                     let pp = w.yaw.perturbed(i, m);
@@ -270,28 +223,12 @@ fn sensitivity_gradient(
 /// Under assumption 3.19 the sensitivity ∂S/∂P1 obeys the same filter with unit gain driven by
 /// a, so ∂S''/∂P1 = a - ∂(feedback)/∂P1 (eq. 3.18) is that filter's output. For a sustained input
 /// it tends to zero, and with it the adaptation rate (eq. 3.17): Figure 6.2.
-pub fn analytical(
-    w: &mut Washout,
-    next: &WashoutState,
-    held: &ChannelInputs,
-    f1: &Vector3<f64>,
-    w1: &Vector3<f64>,
-) {
+pub fn analytical(w: &mut Washout, next: &WashoutState, held: &ChannelInputs, f1: &Vector3<f64>, w1: &Vector3<f64>) {
     let dt = w.dt;
     let at_next = ChannelInputs::at_angles(next.angles(), f1, w1);
     let channels: [(&mut CoupledChannel, &[f64; 3], f64, f64); 2] = [
-        (
-            &mut w.surge,
-            &next.surge.hp,
-            held.surge.accel,
-            at_next.surge.accel,
-        ),
-        (
-            &mut w.sway,
-            &next.sway.hp,
-            held.sway.accel,
-            at_next.sway.accel,
-        ),
+        (&mut w.surge, &next.surge.hp, held.surge.accel, at_next.surge.accel),
+        (&mut w.sway, &next.sway.hp, held.sway.accel, at_next.sway.accel),
     ];
     for (k, (c, x, a_held, a_next)) in channels.into_iter().enumerate() {
         if c.step_size[P1] == 0.0 {

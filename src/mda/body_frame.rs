@@ -60,10 +60,7 @@ impl BodyFrameFilters {
                 .and_then(|c| c.body)
                 .map(|b| b.translational)
                 .unwrap_or(PASS_TRANSLATIONAL),
-            t.heave
-                .as_ref()
-                .and_then(|h| h.body)
-                .unwrap_or(PASS_TRANSLATIONAL),
+            t.heave.as_ref().and_then(|h| h.body).unwrap_or(PASS_TRANSLATIONAL),
         ];
         // Body axes x, y, z carry roll, pitch, yaw rates p, q, r.
         let rot = [
@@ -77,10 +74,7 @@ impl BodyFrameFilters {
                 .and_then(|c| c.body)
                 .map(|b| b.rotational)
                 .unwrap_or(PASS_ROTATIONAL),
-            t.yaw
-                .as_ref()
-                .and_then(|y| y.body)
-                .unwrap_or(PASS_ROTATIONAL),
+            t.yaw.as_ref().and_then(|y| y.body).unwrap_or(PASS_ROTATIONAL),
         ];
         Self {
             translational: tr.map(|f| TranslationalHighPass::new(f.zeta, f.omega_b)),
@@ -103,13 +97,7 @@ impl BodyFrameFilters {
     /// The inertial filters hold their input over the step, so they are fed the mean of the body
     /// filters' output over it (trapezoid of its values at t and t + Δt): holding the value at t
     /// instead would make the cascade only first-order accurate.
-    pub fn filter(
-        &mut self,
-        trig: &Trig,
-        f1: &Vector3<f64>,
-        w1: &Vector3<f64>,
-        dt: f64,
-    ) -> BodyFiltered {
+    pub fn filter(&mut self, trig: &Trig, f1: &Vector3<f64>, w1: &Vector3<f64>, dt: f64) -> BodyFiltered {
         let l_is = trig.l_is();
         let accel_body = f1 + l_is.transpose() * gravity_inertial();
         let mut accel_hp = Vector3::zeros();

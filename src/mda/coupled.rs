@@ -112,12 +112,7 @@ impl CoupledChannel {
         Self {
             hp: TranslationalHighPass::new(t.zeta_hp, t.omega_hpb),
             rot: RotationalHighPass::new(t.rot_order, t.zeta_hp_rot),
-            tilt: TiltLowPass::new(
-                t.zeta_lp,
-                t.omega_lpb,
-                t.tilt_rate_limit,
-                t.tilt_accel_limit,
-            ),
+            tilt: TiltLowPass::new(t.zeta_lp, t.omega_lpb, t.tilt_rate_limit, t.tilt_accel_limit),
             tilt_sign,
             limits,
             weights: t.weights,
@@ -161,13 +156,7 @@ impl CoupledChannel {
 
     /// Advance every filter of the channel one step from `x` with parameters `p`.
     #[inline]
-    pub fn step(
-        &self,
-        x: &CoupledState,
-        input: &CoupledInput,
-        p: &[f64; 6],
-        dt: f64,
-    ) -> CoupledState {
+    pub fn step(&self, x: &CoupledState, input: &CoupledInput, p: &[f64; 6], dt: f64) -> CoupledState {
         CoupledState {
             hp: self.hp.step(&x.hp, input.accel, p[P1], p[P2], dt),
             rot: self.rot.step(&x.rot, input.euler_rate, p[P4], p[P5], dt),
@@ -225,31 +214,18 @@ impl CoupledChannel {
     ///
     /// `f1` is the scaled and limited specific force along the axis; `s_acc_nominal` the nominal
     /// S'' used by the low-pass fidelity term (the thesis uses S, not S_P7,8, there: after 6.17e).
-    pub fn cost(
-        &self,
-        param: usize,
-        m: &CoupledMotion,
-        f1: f64,
-        s_acc_nominal: f64,
-        p_value: f64,
-    ) -> f64 {
+    pub fn cost(&self, param: usize, m: &CoupledMotion, f1: f64, s_acc_nominal: f64, p_value: f64) -> f64 {
         let w = &self.weights;
         let l = &self.limits;
         let sq = |v: f64| v * v;
         let common = w[2] * sq(m.s_vel / l.v_max) + w[3] * sq(m.s_pos / l.d_max);
         // Deviation from baseline, weight W(i+5) (index of P_i plus 5).
-        let deviation =
-            w[crate::tuning::COUPLED_PARAM_INDEX[param] + 5] * sq(p_value - self.baseline[param]);
-        let rotation = || {
-            w[1] * sq((m.rate_cmd - m.rate) / W_THRES_RADPS)
-                + w[4] * sq(m.rate / l.rate_max)
-                + w[5] * sq(m.angle / l.angle_max)
-        };
+        let deviation = w[crate::tuning::COUPLED_PARAM_INDEX[param] + 5] * sq(p_value - self.baseline[param]);
+        let rotation =
+            || w[1] * sq((m.rate_cmd - m.rate) / W_THRES_RADPS) + w[4] * sq(m.rate / l.rate_max) + w[5] * sq(m.angle / l.angle_max);
         let j = match CostKind::of(param) {
             CostKind::Translational => w[0] * sq((m.accel_in - m.s_acc) / F_THRES_MPS2) + common,
-            CostKind::Rotational => {
-                w[0] * sq((m.accel_in - m.s_acc) / F_THRES_MPS2) + rotation() + common
-            }
+            CostKind::Rotational => w[0] * sq((m.accel_in - m.s_acc) / F_THRES_MPS2) + rotation() + common,
             CostKind::TiltCoordination => {
                 let felt = s_acc_nominal + self.tilt_sign * GRAVITY_MPS2 * m.tilt;
                 w[0] * sq((f1 - felt) / F_THRES_MPS2) + rotation() + common

@@ -54,8 +54,7 @@ impl MdaOutput {
 
 /// The sixteen adaptive parameters, in the order of `motion.csv`.
 pub const PARAM_NAMES: [&str; 16] = [
-    "px1", "px2", "px4", "px5", "px7", "px8", "py1", "py2", "py4", "py5", "py7", "py8", "pz1",
-    "pz2", "ppsi1", "ppsi2",
+    "px1", "px2", "px4", "px5", "px7", "px8", "py1", "py2", "py4", "py5", "py7", "py8", "pz1", "pz2", "ppsi1", "ppsi2",
 ];
 
 /// A motion drive algorithm built from a tuning, ready to tick.
@@ -97,8 +96,7 @@ impl Mda {
             Some(w) => {
                 let (s, y, h, p) = (&w.surge.p, &w.sway.p, &w.heave.p, &w.yaw.p);
                 [
-                    s[0], s[1], s[2], s[3], s[4], s[5], y[0], y[1], y[2], y[3], y[4], y[5], h[0],
-                    h[1], p[0], p[1],
+                    s[0], s[1], s[2], s[3], s[4], s[5], y[0], y[1], y[2], y[3], y[4], y[5], h[0], h[1], p[0], p[1],
                 ]
             }
         }

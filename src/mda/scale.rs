@@ -18,8 +18,7 @@ pub fn scale_limit_force(f_aa: Vector3<f64>, kf: Vector3<f64>) -> Vector3<f64> {
 /// ω1: scale the body rates by k_ω and limit them to ±0.8 rad/s.
 #[inline]
 pub fn scale_limit_rate(w_aa: Vector3<f64>, kw: Vector3<f64>) -> Vector3<f64> {
-    w_aa.component_mul(&kw)
-        .map(|v| v.clamp(-RATE_LIMIT_RADPS, RATE_LIMIT_RADPS))
+    w_aa.component_mul(&kw).map(|v| v.clamp(-RATE_LIMIT_RADPS, RATE_LIMIT_RADPS))
 }
 
 #[cfg(test)]
@@ -28,19 +27,13 @@ mod tests {
 
     #[test]
     fn gravity_is_not_scaled() {
-        let f1 = scale_limit_force(
-            Vector3::new(0.0, 0.0, -GRAVITY_MPS2),
-            Vector3::new(0.5, 0.5, 0.5),
-        );
+        let f1 = scale_limit_force(Vector3::new(0.0, 0.0, -GRAVITY_MPS2), Vector3::new(0.5, 0.5, 0.5));
         assert!((f1.z + GRAVITY_MPS2).abs() < 1e-12);
     }
 
     #[test]
     fn limits_apply_after_scaling() {
-        let f1 = scale_limit_force(
-            Vector3::new(30.0, -30.0, 100.0),
-            Vector3::new(0.5, 0.5, 1.0),
-        );
+        let f1 = scale_limit_force(Vector3::new(30.0, -30.0, 100.0), Vector3::new(0.5, 0.5, 1.0));
         assert_eq!(f1.x, 10.0);
         assert_eq!(f1.y, -10.0);
         assert!((f1.z - 10.0).abs() < 1e-12);

@@ -14,11 +14,7 @@ pub const TILT_SIGN: f64 = 1.0;
 
 /// The channel's input: a_xI (eq. 6.2), θ_C' (eq. 6.4) and f_xL (eq. 6.6).
 #[inline]
-pub fn input(
-    accel_inertial: &Vector3<f64>,
-    euler_rates: &EulerAngles,
-    f1: &Vector3<f64>,
-) -> CoupledInput {
+pub fn input(accel_inertial: &Vector3<f64>, euler_rates: &EulerAngles, f1: &Vector3<f64>) -> CoupledInput {
     CoupledInput {
         accel: accel_inertial.x,
         euler_rate: euler_rates.pitch,

@@ -14,11 +14,7 @@ pub const TILT_SIGN: f64 = -1.0;
 
 /// The channel's input: a_yI (eq. 6.19), φ_C' (eq. 6.21) and f_yL (eq. 6.23).
 #[inline]
-pub fn input(
-    accel_inertial: &Vector3<f64>,
-    euler_rates: &EulerAngles,
-    f1: &Vector3<f64>,
-) -> CoupledInput {
+pub fn input(accel_inertial: &Vector3<f64>, euler_rates: &EulerAngles, f1: &Vector3<f64>) -> CoupledInput {
     CoupledInput {
         accel: accel_inertial.y,
         euler_rate: euler_rates.roll,

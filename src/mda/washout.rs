@@ -38,11 +38,7 @@ pub struct ChannelInputs {
 impl ChannelInputs {
     /// Split the inertial acceleration and the commanded Euler rates among the channels.
     #[inline]
-    pub fn from_frames(
-        accel_inertial: &Vector3<f64>,
-        euler_rates: &EulerAngles,
-        f1: &Vector3<f64>,
-    ) -> Self {
+    pub fn from_frames(accel_inertial: &Vector3<f64>, euler_rates: &EulerAngles, f1: &Vector3<f64>) -> Self {
         Self {
             surge: surge_pitch::input(accel_inertial, euler_rates, f1),
             sway: sway_roll::input(accel_inertial, euler_rates, f1),
@@ -138,8 +134,7 @@ impl Washout {
             t.yaw.as_ref().map_or(0.0, |y| y.kw),
         );
         let body = (t.algorithm == Algorithm::BodyFrame).then(|| BodyFrameFilters::new(t));
-        let adapting = t.algorithm == Algorithm::Adaptive
-            && (surge.adapts() || sway.adapts() || heave.adapts() || yaw.adapts());
+        let adapting = t.algorithm == Algorithm::Adaptive && (surge.adapts() || sway.adapts() || heave.adapts() || yaw.adapts());
         Self {
             dt,
             kf,
@@ -197,9 +192,7 @@ impl Washout {
             }
         };
         let next = WashoutState {
-            surge: self
-                .surge
-                .step(&now.surge, &inputs.surge, &self.surge.p, dt),
+            surge: self.surge.step(&now.surge, &inputs.surge, &self.surge.p, dt),
             sway: self.sway.step(&now.sway, &inputs.sway, &self.sway.p, dt),
             heave: self.heave.step(&now.heave, inputs.heave, &self.heave.p, dt),
             yaw: self.yaw.step(&now.yaw, inputs.yaw, &self.yaw.p, dt),
@@ -229,12 +222,8 @@ impl Washout {
             h.hp.accel(&state.heave, inputs.heave, h.p[0], h.p[1]),
         );
         let euler_rates = EulerAngles::new(
-            w.rot
-                .rate(&state.sway.rot, inputs.sway.euler_rate, w.p[P4], w.p[P5])
-                + state.sway.tilt[1],
-            s.rot
-                .rate(&state.surge.rot, inputs.surge.euler_rate, s.p[P4], s.p[P5])
-                + state.surge.tilt[1],
+            w.rot.rate(&state.sway.rot, inputs.sway.euler_rate, w.p[P4], w.p[P5]) + state.sway.tilt[1],
+            s.rot.rate(&state.surge.rot, inputs.surge.euler_rate, s.p[P4], s.p[P5]) + state.surge.tilt[1],
             y.hp.rate(&state.yaw, inputs.yaw, y.p[0], y.p[1]),
         );
         MdaOutput {

@@ -41,11 +41,7 @@ pub fn level() -> (Vector3<f64>, Vector3<f64>) {
 }
 
 /// A scenario from a function of time, at 180 Hz.
-pub fn synthetic(
-    name: &str,
-    seconds: f64,
-    f: impl Fn(f64) -> (Vector3<f64>, Vector3<f64>),
-) -> Scenario {
+pub fn synthetic(name: &str, seconds: f64, f: impl Fn(f64) -> (Vector3<f64>, Vector3<f64>)) -> Scenario {
     let dt = hexcue::constants::TICK_DT_S;
     let n = (seconds / dt) as usize;
     let rows = (0..n)

@@ -1,0 +1,65 @@
+//! One tick of each motion drive algorithm (criterion). The adaptive case has every parameter of
+//! every channel adapting: s1-c with all sixteen step sizes set.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use hexcue::config::Config;
+use hexcue::constants::TICK_DT_S;
+use hexcue::mda::Mda;
+use hexcue::scenario::{Scenario, DEMO_SCENARIO_CSV};
+use hexcue::tuning::Tuning;
+use nalgebra::Vector3;
+
+fn every_parameter_adapting() -> Vec<String> {
+    let mut o = Vec::new();
+    for ch in ["surge", "sway"] {
+        for i in [1, 2, 4, 5, 7, 8] {
+            o.push(format!("{ch}.G{i}=0.001"));
+            o.push(format!("{ch}.dP{i}=0.01"));
+        }
+        o.push(format!("{ch}.W0=0.1"));
+        o.push(format!("{ch}.W1=0.01"));
+    }
+    for ch in ["heave", "yaw"] {
+        for i in [1, 2] {
+            o.push(format!("{ch}.G{i}=0.001"));
+            o.push(format!("{ch}.dP{i}=0.01"));
+        }
+        o.push(format!("{ch}.W0=0.01"));
+    }
+    o
+}
+
+fn bench(c: &mut Criterion) {
+    let cfg = Config::load_default().unwrap();
+    let flight = Scenario::parse("demo", DEMO_SCENARIO_CSV).unwrap();
+    let samples: Vec<(Vector3<f64>, Vector3<f64>)> = flight.ticks(TICK_DT_S).map(|(_, r)| (r.specific_force, r.body_rates)).collect();
+    let cases = [
+        (
+            "adaptive",
+            Tuning::load("s1-c", &cfg.tuning_dir, &every_parameter_adapting()).unwrap(),
+        ),
+        ("classical", Tuning::load("classical-s1", &cfg.tuning_dir, &[]).unwrap()),
+        ("body_frame", Tuning::load("body-frame-s1", &cfg.tuning_dir, &[]).unwrap()),
+        ("none", Tuning::load("n", &cfg.tuning_dir, &[]).unwrap()),
+    ];
+    let mut group = c.benchmark_group("mda_tick");
+    for (name, tuning) in cases {
+        let mut mda = Mda::new(&tuning, &cfg.capabilities, TICK_DT_S);
+        let mut k = 0;
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                let (f, w) = &samples[k % samples.len()];
+                k += 1;
+                std::hint::black_box(mda.tick(f, w))
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().without_plots();
+    targets = bench
+}
+criterion_main!(benches);
