@@ -123,6 +123,15 @@ pub fn analyze(source: &str, rows: &[ResultRow]) -> Result<Report, InputError> {
     })
 }
 
+/// A value that prints as -0.00 prints as 0.00.
+fn no_negative_zero(x: f64) -> f64 {
+    if x.abs() < 0.005 {
+        0.0
+    } else {
+        x
+    }
+}
+
 fn round_to_half(x: f64) -> f64 {
     (2.0 * x).round() / 2.0
 }
@@ -596,7 +605,7 @@ impl Report {
                             differing.push(format!(
                                 "{a} > {b} at {:.0}% (P = {})",
                                 level * 100.0,
-                                f2(p).replace('-', "?")
+                                f2(p)
                             ));
                         }
                     }
@@ -649,10 +658,10 @@ impl Report {
                     if first { f2(bt.p_order) } else { String::new() },
                     f2(fit.p_equal),
                     stars(fit.p_equal),
-                    m[0],
-                    m[1],
-                    m[2],
-                    m[3],
+                    no_negative_zero(m[0]),
+                    no_negative_zero(m[1]),
+                    no_negative_zero(m[2]),
+                    no_negative_zero(m[3]),
                     p.gamma,
                     p.nu
                 ));

@@ -38,14 +38,14 @@ pub fn plot_scores(report: &Report, path: &Path) -> Result<(), Error> {
     let panels = root.margin(10, 10, 10, 10).split_evenly((rows, 2));
     for (k, (panel, s)) in panels.iter().zip(&report.scenarios).enumerate() {
         let top = s.scores.iter().cloned().fold(0.0, f64::max);
-        let ymax = ((top / 2.0).floor() + 1.0) * 2.0;
+        let ymax = ((top / 2.0).floor() + 2.0) * 2.0; // headroom for the legend
         let letter = (b'a' + (k % 26) as u8) as char;
         let mut chart = ChartBuilder::on(panel)
             .caption(format!("({letter}) {}", s.title), ("sans-serif", 22))
             .margin(12)
             .x_label_area_size(45)
             .y_label_area_size(50)
-            .build_cartesian_2d((0u32..4u32).into_segmented(), 0.0..ymax)
+            .build_cartesian_2d((0u32..3u32).into_segmented(), 0.0..ymax)
             .map_err(|e| plot_error(path, e))?;
         chart
             .configure_mesh()
@@ -63,6 +63,7 @@ pub fn plot_scores(report: &Report, path: &Path) -> Result<(), Error> {
                 SegmentValue::Last => String::new(),
             })
             .y_labels(((ymax / 2.0) as usize + 1).min(12))
+            .y_label_formatter(&|v| format!("{v:.0}"))
             .draw()
             .map_err(|e| plot_error(path, e))?;
         let fill = RGBColor(70, 110, 170);
@@ -91,6 +92,16 @@ pub fn plot_scores(report: &Report, path: &Path) -> Result<(), Error> {
                 4,
                 BLACK.stroke_width(1),
             ))
+            .map_err(|e| plot_error(path, e))?
+            .label(format!("expected under H0 ({expected})"))
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(1)));
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .label_font(("sans-serif", 13))
+            .background_style(WHITE.mix(0.85))
+            .border_style(WHITE)
+            .draw()
             .map_err(|e| plot_error(path, e))?;
     }
     root.present().map_err(|e| plot_error(path, e))?;
