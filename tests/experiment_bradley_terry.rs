@@ -50,7 +50,7 @@ fn assert_monotone(trace: &[f64]) {
 
 // 12 ordered pairs x 1000 = 12 000 comparisons. Over 200 seeds the estimates of the first test
 // scatter with standard deviations of 0.003 to 0.0074 (merits), 2.2 % (gamma) and 2.7 % (nu); the
-// tolerances are about four of the largest (200 seeds never came closer than 0.023, 6.8 % and 10.5 %).
+// tolerances are about four of the largest (the largest errors over 200 seeds: 0.023, 6.8 %, 10.5 %).
 const PER_ORDER: usize = 1000;
 const MERIT_TOL: f64 = 0.03;
 const GAMMA_REL_TOL: f64 = 0.10;
@@ -70,7 +70,10 @@ fn recovers_merits_order_effect_and_ties() {
         assert!(fit.converged && est.starts_agree, "seed {seed}");
         let p = &fit.params;
         for (got, want) in p.pi.iter().zip(&truth.pi) {
-            assert!((got - want).abs() < MERIT_TOL, "seed {seed}: pi {got} vs {want}");
+            assert!(
+                (got - want).abs() < MERIT_TOL,
+                "seed {seed}: pi {got} vs {want}"
+            );
         }
         assert!(
             (p.gamma / truth.gamma - 1.0).abs() < GAMMA_REL_TOL,
@@ -173,4 +176,3 @@ proptest! {
         assert_monotone(&fit.trace);
     }
 }
-

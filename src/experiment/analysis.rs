@@ -367,7 +367,12 @@ fn opt(x: Option<f64>) -> J {
 }
 
 fn obj(entries: Vec<(&str, J)>) -> J {
-    J::Obj(entries.into_iter().map(|(k, v)| (k.to_string(), v)).collect())
+    J::Obj(
+        entries
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v))
+            .collect(),
+    )
 }
 
 fn by_condition(values: [f64; T]) -> J {
@@ -526,18 +531,15 @@ impl Report {
     /// "gamma": x, "nu": x, "p_order": x, "p_equal": x, "gof": x, "R": x, ...}, ...}}}`.
     /// A value that cannot be computed is `null`.
     pub fn to_json(&self) -> String {
-        let j = obj(vec![
-            ("source", J::Str(self.source.clone())),
-            (
-                "scenarios",
-                J::Obj(
-                    self.scenarios
-                        .iter()
-                        .map(|s| (s.name.clone(), scenario_json(s)))
-                        .collect(),
-                ),
+        let j = obj(vec![(
+            "scenarios",
+            J::Obj(
+                self.scenarios
+                    .iter()
+                    .map(|s| (s.name.clone(), scenario_json(s)))
+                    .collect(),
             ),
-        ]);
+        )]);
         serde_json::to_string_pretty(&j).expect("JSON of plain values")
     }
 
@@ -631,7 +633,9 @@ impl Report {
             ));
         }
 
-        out.push_str("\nExtended Bradley-Terry model fits (eqs. 7.13-7.19, Appendix C.2, Table 7.3)\n");
+        out.push_str(
+            "\nExtended Bradley-Terry model fits (eqs. 7.13-7.19, Appendix C.2, Table 7.3)\n",
+        );
         out.push_str(&format!(
             "{:width$}   model        G.O.F.     R  P(gamma=1)  P(equal)  {:>6} {:>6} {:>6} {:>6}  gamma     nu\n",
             "Scenario", heads[0], heads[1], heads[2], heads[3]

@@ -244,9 +244,9 @@ pub fn fit_from(data: &PairCounts, model: Model, start: Params, it: Iteration) -
     let a: Vec<f64> = (0..t).map(|i| data.a(i)).collect();
     let (t2, to) = (data.t2(), data.ties());
     let mut p = start;
-    for i in 0..t {
-        if a[i] == 0.0 {
-            p.pi[i] = 0.0;
+    for (pi, &ai) in p.pi.iter_mut().zip(&a) {
+        if ai == 0.0 {
+            *pi = 0.0;
         }
     }
     normalise(&mut p.pi);
@@ -271,8 +271,8 @@ pub fn fit_from(data: &PairCounts, model: Model, start: Params, it: Iteration) -
         // Step 1 (eqs. 7.16-7.17): one cycle of t stages, one merit per stage, with the gamma
         // and nu of the last iteration. pi_i g_i is evaluated rather than g_i, which is the
         // same thing and stays finite when a merit is small.
-        for i in 0..t {
-            if a[i] == 0.0 {
+        for (i, &ai) in a.iter().enumerate() {
+            if ai == 0.0 {
                 continue;
             }
             let mut pg = 0.0;
@@ -289,7 +289,7 @@ pub fn fit_from(data: &PairCounts, model: Model, start: Params, it: Iteration) -
                     pg += rji * (2.0 * p.gamma * p.pi[i] + s) / den(&p, j, i);
                 }
             }
-            p.pi[i] = a[i] * p.pi[i] / pg;
+            p.pi[i] = ai * p.pi[i] / pg;
         }
         normalise(&mut p.pi);
         // Step 2 (eq. 7.18).
@@ -319,10 +319,7 @@ pub fn fit_from(data: &PairCounts, model: Model, start: Params, it: Iteration) -
         trace.push(log_likelihood(data, &p));
         let change = (0..t)
             .map(|i| (p.pi[i] - old.pi[i]).abs())
-            .chain([
-                rel_change(p.gamma, old.gamma),
-                rel_change(p.nu, old.nu),
-            ])
+            .chain([rel_change(p.gamma, old.gamma), rel_change(p.nu, old.nu)])
             .fold(0.0, f64::max);
         if !p.gamma.is_finite() || !p.nu.is_finite() || p.pi.iter().any(|x| !x.is_finite()) {
             break;
@@ -413,7 +410,7 @@ pub fn estimate(
 }
 
 fn chi_square_sf(x: f64, dof: f64) -> Option<f64> {
-    if !(dof > 0.0) || x.is_nan() {
+    if dof.is_nan() || dof <= 0.0 || x.is_nan() {
         return None;
     }
     if x == f64::INFINITY {
@@ -481,7 +478,7 @@ pub fn fit_quality(data: &PairCounts, model: Model, p: &Params) -> FitQuality {
         }
     }
     let parameters = match model {
-        Model::Ties => t as f64,              // t - 1 merits and nu
+        Model::Ties => t as f64,               // t - 1 merits and nu
         Model::TiesAndOrder => t as f64 + 1.0, // t - 1 merits, gamma and nu
     };
     let dof = 2.0 * groups as f64 - parameters;

@@ -202,7 +202,10 @@ fn read_pilot(table: &TableReader<'_>, scenarios: &[Scenario]) -> Result<Vec<Blo
             let known: Vec<&str> = scenarios.iter().map(|s| s.key.as_str()).collect();
             return Err(table.error_at(
                 key,
-                format!("unknown scenario (the plan's scenarios: {})", known.join(", ")),
+                format!(
+                    "unknown scenario (the plan's scenarios: {})",
+                    known.join(", ")
+                ),
             ));
         }
         let pairs = parse_pairs(text).map_err(|m| table.error_at(key, m))?;
@@ -369,28 +372,37 @@ mod tests {
 
     #[test]
     fn a_missing_pair_is_refused_with_its_line() {
-        let e = refusal(&small("roll = \"N/F, Omega/C, F/Omega, C/N, N/Omega, N/F\""));
+        let e = refusal(&small(
+            "roll = \"N/F, Omega/C, F/Omega, C/N, N/Omega, N/F\"",
+        ));
         assert!(e.starts_with("p.toml:6: pilots.1.roll: "), "{e}");
         assert!(e.contains("F/C is never flown"), "{e}");
     }
 
     #[test]
     fn an_unknown_condition_is_refused_with_its_line() {
-        let e = refusal(&small("roll = \"N/F, Omega/X, F/Omega, C/N, N/Omega, F/C\""));
+        let e = refusal(&small(
+            "roll = \"N/F, Omega/X, F/Omega, C/N, N/Omega, F/C\"",
+        ));
         assert!(e.starts_with("p.toml:6: pilots.1.roll: pair 2"), "{e}");
         assert!(e.contains("unknown condition `X`"), "{e}");
     }
 
     #[test]
     fn a_self_pair_is_refused() {
-        let e = refusal(&small("roll = \"N/N, Omega/C, F/Omega, C/N, N/Omega, F/C\""));
+        let e = refusal(&small(
+            "roll = \"N/N, Omega/C, F/Omega, C/N, N/Omega, F/C\"",
+        ));
         assert!(e.contains("p.toml:6:") && e.contains("itself"), "{e}");
     }
 
     #[test]
     fn an_unknown_scenario_is_refused() {
         let e = refusal(&small("rol = \"N/F, Omega/C, F/Omega, C/N, N/Omega, F/C\""));
-        assert!(e.starts_with("p.toml:6: pilots.1.rol: unknown scenario"), "{e}");
+        assert!(
+            e.starts_with("p.toml:6: pilots.1.rol: unknown scenario"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -409,7 +421,10 @@ mod tests {
         let e = refusal(&small(
             "roll = \"N/F, N/F, Omega/C, C/Omega, F/Omega, Omega/F, C/N, N/C, N/Omega, Omega/N, F/C, C/F, N/F, N/F\"",
         ));
-        assert!(e.contains("flown equally often") || e.contains("balance"), "{e}");
+        assert!(
+            e.contains("flown equally often") || e.contains("balance"),
+            "{e}"
+        );
         let e = refusal(&small(
             "roll = \"N/F, F/N, Omega/C, C/Omega, F/Omega, Omega/F, C/N, N/C, N/Omega, Omega/N, C/F, C/F\"",
         ));
@@ -419,6 +434,9 @@ mod tests {
         let e = refusal("[scenarios.roll]\nnumber = 3\ntitle = \"x\"\n[pilots]\n");
         assert!(e.contains("no pilot"), "{e}");
         let e = refusal(&small("roll = 7"));
-        assert!(e.starts_with("p.toml:6: pilots.1.roll: expected a string"), "{e}");
+        assert!(
+            e.starts_with("p.toml:6: pilots.1.roll: expected a string"),
+            "{e}"
+        );
     }
 }

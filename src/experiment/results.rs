@@ -51,7 +51,14 @@ impl fmt::Display for Verdict {
 }
 
 /// The columns written, in this order.
-pub const COLUMNS: [&str; 6] = ["pilot", "scenario", "first", "second", "verdict", "timestamp"];
+pub const COLUMNS: [&str; 6] = [
+    "pilot",
+    "scenario",
+    "first",
+    "second",
+    "verdict",
+    "timestamp",
+];
 
 /// One comparison.
 #[derive(Debug, Clone, PartialEq)]
@@ -281,7 +288,10 @@ mod tests {
         );
         let bad = GOOD.replace("N,F,second", "N,X,second");
         let e = parse_results("r.csv", &bad).unwrap_err();
-        assert_eq!((e.line, e.field.as_deref()), (Some(2), Some("second (column 4)")));
+        assert_eq!(
+            (e.line, e.field.as_deref()),
+            (Some(2), Some("second (column 4)"))
+        );
         let bad = GOOD.replace("N,F,second", "N,N,second");
         assert_eq!(parse_results("r.csv", &bad).unwrap_err().line, Some(2));
         let bad = format!("{GOOD}1,large-roll,N,C\n");

@@ -321,7 +321,16 @@ pub fn run_plan(
                 Answer::Ended => return Err(ended(k, &summary, &source)),
             }
         }
-        match fly_pair(plan, planned, k, sequence.len(), control, operator)? {
+        let pairs_in_block = pilot.blocks[planned.block].pairs.len();
+        match fly_pair(
+            plan,
+            planned,
+            k,
+            sequence.len(),
+            pairs_in_block,
+            control,
+            operator,
+        )? {
             Flown::Verdict(verdict) => {
                 let row = ResultRow {
                     line: 0,
@@ -387,7 +396,11 @@ fn fly_run(
     operator: &mut Operator<'_>,
 ) -> Result<Option<Step>, Error> {
     control.set_tuning(tuning)?;
-    control.engage()?;
+    if let Err(e) = control.engage() {
+        // It may have moved before failing: park, best effort, and report the engage failure.
+        let _ = control.park();
+        return Err(e);
+    }
     let answer = operator.say(announce).and_then(|_| {
         operator.ask("Press Enter when the aircraft is recovered and the run is over:")
     });
@@ -406,6 +419,7 @@ fn fly_pair(
     planned: &PlannedPair,
     k: usize,
     total: usize,
+    pairs_in_block: usize,
     control: &mut dyn MotionControl,
     operator: &mut Operator<'_>,
 ) -> Result<Flown, Error> {
@@ -414,11 +428,12 @@ fn fly_pair(
         .map(|s| s.number)
         .expect("the plan's pairs name its scenarios");
     let runs = [2 * planned.index + 1, 2 * planned.index + 2];
+    let of = 2 * pairs_in_block;
     let conditions: [Condition; 2] = [planned.pair.first, planned.pair.second];
     for (run, condition) in runs.iter().zip(conditions) {
         let announce = format!(
-            "Run {run} (pair {} of {total}): the platform is engaged. Have the pilot fly the \
-             scenario.",
+            "Run {run} of {of} (pair {} of {total}): the platform is engaged. Have the pilot fly \
+             the scenario.",
             k + 1
         );
         if let Some(stop) = fly_run(&condition.tuning(number), &announce, control, operator)? {
