@@ -284,7 +284,11 @@ fn renders_text_and_json() {
         eprintln!("{json_text}");
     }
     let json: serde_json::Value = serde_json::from_str(&json_text).unwrap();
-    assert_eq!(json.as_object().unwrap().len(), 1, "only \"scenarios\" at the top");
+    assert_eq!(
+        json.as_object().unwrap().len(),
+        1,
+        "only \"scenarios\" at the top"
+    );
     let roll = &json["scenarios"]["large-roll"];
     assert_eq!(roll["scores"]["F"], 11.5);
     assert_eq!(roll["scores"]["Omega"], 3.0);
