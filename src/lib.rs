@@ -21,3 +21,5 @@ pub mod replay;
 pub mod scenario;
 pub mod tuning;
 pub mod validate;
+pub mod fidelity;
+pub mod report;

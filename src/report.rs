@@ -1,0 +1,1 @@
+//! `hexcue report`: one HTML page comparing tunings on a scenario.
