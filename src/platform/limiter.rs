@@ -21,8 +21,10 @@
 //!    satisfied it, braking at full deceleration satisfies it again, so the set of allowed v' is
 //!    never empty, whatever comes in. The leg takes the command's speed `(T - L) / dt` exactly
 //!    when it is allowed (a command within every limit passes unchanged, bit for bit); otherwise
-//!    it heads for the target time-optimally (the fastest approach from which it can still stop
-//!    on a target moving at the target's own speed), clamped to the allowed interval.
+//!    and it arrives at nearly the target's own speed u (`|(T - L)/dt - u| <= a_max dt`, which
+//!    holds for a leg that tracked last tick); otherwise it heads for the target time-optimally
+//!    (the fastest approach from which it can still stop on a target moving at u), clamped to
+//!    the allowed interval, so that it joins the target without overshoot.
 //!
 //! Nothing here allocates, locks or does I/O.
 
@@ -329,18 +331,20 @@ impl Limiter {
                 .max(v - self.dv)
                 .max(-self.max_speed_within(l - self.lo));
             let want = (t - l) / self.dt;
+            let u = (t - self.target[i]) / self.dt;
             let (mut next, changed) = if lb > ub {
                 // Only rounding can get here: brake.
                 (l + (v - v.clamp(-self.dv, self.dv)) * self.dt, true)
             } else if !finite {
                 // Hold: brake to rest as hard as allowed.
                 (l + 0.0f64.clamp(lb, ub) * self.dt, true)
-            } else if want >= lb && want <= ub {
+            } else if want >= lb && want <= ub && (want - u).abs() <= self.dv {
+                // On the target (or one step from it, arriving at nearly its speed): follow it
+                // exactly. A leg that tracked last tick has want = u.
                 (t, false)
             } else {
                 // Head for the target as fast as one can and still stop on it, supposing it keeps
                 // its speed u: relative to it, the room left is T_prev - L.
-                let u = (t - self.target[i]) / self.dt;
                 let room = self.target[i] - l;
                 let approach = u + room.signum() * self.max_speed_within(room.abs());
                 (l + approach.clamp(lb, ub) * self.dt, true)
