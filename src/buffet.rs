@@ -340,7 +340,10 @@ impl Buffet {
             f.lp6.settle(scale_factor(alpha_deg, self.flap));
         }
         let flap = f.lp7.step(self.flap);
-        let scale = f.lp6.step(scale_factor(alpha_deg, flap)).clamp(0.0, MAX_SCALE);
+        let scale = f
+            .lp6
+            .step(scale_factor(alpha_deg, flap))
+            .clamp(0.0, MAX_SCALE);
         let w: f64 = StandardNormal.sample(&mut self.rng);
         let u = f.lp8.step(self.sigma * scale * w);
         let mut y = KR[3] * u;
@@ -368,15 +371,7 @@ pub fn chain_response(f_hz: f64) -> (f64, f64) {
         let r = bp.response(f_hz, dt);
         bank = (bank.0 + k * r.0, bank.1 + k * r.1);
     }
-    let hp = Biquad::tustin(
-        [1.0, 0.0, 0.0],
-        [
-            1.0,
-            HeaveStage::C1,
-            HeaveStage::C0,
-        ],
-        dt,
-    );
+    let hp = Biquad::tustin([1.0, 0.0, 0.0], [1.0, HeaveStage::C1, HeaveStage::C0], dt);
     mul(mul(f.lp8.response(f_hz, dt), bank), hp.response(f_hz, dt))
 }
 
@@ -431,7 +426,8 @@ pub fn write_csv(
     let ticks = (seconds / TICK_DT_S).round().max(1.0) as u64;
     let failed = |e: csv::Error| Error::runtime(format!("{}: {e}", path.display()));
     let mut w = csv::Writer::from_path(path).map_err(failed)?;
-    w.write_record(["t_s", "az_mps2", "scale"]).map_err(failed)?;
+    w.write_record(["t_s", "az_mps2", "scale"])
+        .map_err(failed)?;
     let mut b = Buffet::new(seed);
     for k in 0..ticks {
         let s = b.step(alpha_deg, flap_deg);
@@ -442,8 +438,7 @@ pub fn write_csv(
         ])
         .map_err(failed)?;
     }
-    w.flush()
-        .map_err(|e| crate::error::io_error(path, e))?;
+    w.flush().map_err(|e| crate::error::io_error(path, e))?;
     Ok(())
 }
 

@@ -9,7 +9,9 @@ const DEEP_STALL_DEG: f64 = 30.0;
 fn accel(seed: u64, seconds: f64) -> Vec<f64> {
     let mut b = Buffet::new(seed);
     let n = (seconds / TICK_DT_S).round() as usize;
-    (0..n).map(|_| b.step(DEEP_STALL_DEG, 0.0).accel_mps2).collect()
+    (0..n)
+        .map(|_| b.step(DEEP_STALL_DEG, 0.0).accel_mps2)
+        .collect()
 }
 
 fn rms(x: &[f64]) -> f64 {
@@ -55,7 +57,10 @@ fn welch(x: &[f64], freqs: &[f64]) -> Vec<f64> {
 fn rms_at_scale_1_2_is_0_28() {
     let a = accel(7, 120.0);
     let r = rms(&a);
-    println!("RMS over 120 s at scale 1.2: {r:.4} m/s^2 (design {:.4})", design_rms(MAX_SCALE));
+    println!(
+        "RMS over 120 s at scale 1.2: {r:.4} m/s^2 (design {:.4})",
+        design_rms(MAX_SCALE)
+    );
     assert!((r / 0.28 - 1.0).abs() < 0.10, "RMS {r} m/s^2");
     // The design figure, from the filters and the documented noise intensity alone.
     assert!((design_rms(MAX_SCALE) / 0.28 - 1.0).abs() < 0.01);
@@ -207,9 +212,13 @@ fn same_seed_same_signal_other_seed_other_signal() {
     assert!(a.iter().zip(&b).filter(|(x, y)| x != y).count() > a.len() - 10);
     // reset() starts the same signal again.
     let mut g = Buffet::new(42);
-    let first: Vec<f64> = (0..100).map(|_| g.step(DEEP_STALL_DEG, 0.0).accel_mps2).collect();
+    let first: Vec<f64> = (0..100)
+        .map(|_| g.step(DEEP_STALL_DEG, 0.0).accel_mps2)
+        .collect();
     g.reset();
-    let again: Vec<f64> = (0..100).map(|_| g.step(DEEP_STALL_DEG, 0.0).accel_mps2).collect();
+    let again: Vec<f64> = (0..100)
+        .map(|_| g.step(DEEP_STALL_DEG, 0.0).accel_mps2)
+        .collect();
     assert_eq!(first, again);
 }
 

@@ -39,19 +39,45 @@ fn report_has_the_contract_shape() {
     };
     assert_eq!(
         keys(&r),
-        ["base_joints_m", "leg", "platform_joints_m", "single_dof", "single_dof_speed"]
+        [
+            "base_joints_m",
+            "leg",
+            "platform_joints_m",
+            "single_dof",
+            "single_dof_speed"
+        ]
     );
     assert_eq!(
         keys(&r["single_dof"]),
-        ["heave_m", "pitch_deg", "roll_deg", "surge_m", "sway_m", "yaw_deg"]
+        [
+            "heave_m",
+            "pitch_deg",
+            "roll_deg",
+            "surge_m",
+            "sway_m",
+            "yaw_deg"
+        ]
     );
     assert_eq!(
         keys(&r["single_dof_speed"]),
-        ["heave_mps", "pitch_deg_s", "roll_deg_s", "surge_mps", "sway_mps", "yaw_deg_s"]
+        [
+            "heave_mps",
+            "pitch_deg_s",
+            "roll_deg_s",
+            "surge_mps",
+            "sway_mps",
+            "yaw_deg_s"
+        ]
     );
     assert_eq!(
         keys(&r["leg"]),
-        ["max_accel_mps2", "max_m", "max_speed_mps", "min_m", "neutral_m"]
+        [
+            "max_accel_mps2",
+            "max_m",
+            "max_speed_mps",
+            "min_m",
+            "neutral_m"
+        ]
     );
     for j in ["base_joints_m", "platform_joints_m"] {
         let rows = r[j].as_array().unwrap();
@@ -168,7 +194,13 @@ fn the_fit_reproduces_the_shipped_config() {
         assert!((g.platform_joints_m[i] - regenerated.platform_joints_m[i]).norm() < 1e-9);
     }
     assert_eq!(
-        (g.leg_min_m, g.leg_max_m, g.margin_m, g.max_speed_mps, g.max_accel_mps2),
+        (
+            g.leg_min_m,
+            g.leg_max_m,
+            g.margin_m,
+            g.max_speed_mps,
+            g.max_accel_mps2
+        ),
         (
             regenerated.leg_min_m,
             regenerated.leg_max_m,
@@ -200,12 +232,20 @@ fn loader_names_file_line_and_key() {
     let unknown = GOOD.replace("max_accel_mps2 =", "bogus = 1\nmax_accel_mps2 =");
     assert_eq!(
         refusal(&unknown),
-        format!("g.toml:{}: leg.bogus: unknown key", line_of(&unknown, "bogus"))
+        format!(
+            "g.toml:{}: leg.bogus: unknown key",
+            line_of(&unknown, "bogus")
+        )
     );
-    let swapped = GOOD.replace("min_m = ", "min_m = 9").replace("max_m = ", "max_m = 1");
+    let swapped = GOOD
+        .replace("min_m = ", "min_m = 9")
+        .replace("max_m = ", "max_m = 1");
     let e = refusal(&swapped);
     assert!(
-        e.starts_with(&format!("g.toml:{}: leg.max_m:", line_of(&swapped, "max_m ="))),
+        e.starts_with(&format!(
+            "g.toml:{}: leg.max_m:",
+            line_of(&swapped, "max_m =")
+        )),
         "{e}"
     );
     let missing = GOOD.replace("max_speed_mps", "# max_speed_mps");
@@ -220,13 +260,24 @@ fn loader_names_file_line_and_key() {
     let row_end = GOOD[first_row..].find('\n').unwrap() + first_row + 1;
     let five = format!("{}{}", &GOOD[..first_row], &GOOD[row_end..]);
     let e = refusal(&five);
-    assert!(
-        e.contains("joints.base_joints_m: expected 6 joints"),
-        "{e}"
-    );
+    assert!(e.contains("joints.base_joints_m: expected 6 joints"), "{e}");
     let z = format!("{:.6}]", shipped().base_joints_m[0].z);
     let flat = GOOD.replacen(&z, &z.replace(']', ", 4.0]"), 1);
     assert!(refusal(&flat).contains("expected 3 numbers"));
+    // Vertical legs (each platform joint straight above its base joint): the lengths are fine
+    // but nothing resists surge, sway or yaw.
+    let pstart = GOOD.find("platform_joints_m = [").unwrap();
+    let rows: String = shipped()
+        .base_joints_m
+        .iter()
+        .map(|b| format!("[{}, {}, 0.0], ", b.x, b.y))
+        .collect();
+    let vertical = format!("{}platform_joints_m = [{rows}]\n", &GOOD[..pstart]);
+    assert!(
+        refusal(&vertical).contains("singular"),
+        "{}",
+        refusal(&vertical)
+    );
     // Base joints above the platform: z is down.
     let upside_down = GOOD.replace(&z, &format!("-{z}"));
     assert!(refusal(&upside_down).contains("positive z"));

@@ -46,7 +46,10 @@ impl Checker {
                 return Err(format!("leg {i}: speed {v}"));
             }
             if (v - out.speed_mps[i]).abs() > 1e-9 {
-                return Err(format!("leg {i}: reported speed {} vs {v}", out.speed_mps[i]));
+                return Err(format!(
+                    "leg {i}: reported speed {} vs {v}",
+                    out.speed_mps[i]
+                ));
             }
             let a = (v - self.speed[i]) / DT;
             if a.abs() > self.g.max_accel_mps2 * (1.0 + 1e-9) + 1e-6 {
@@ -117,7 +120,7 @@ fn expand(segments: &[Segment]) -> Vec<Pose> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(200))]
+    #![proptest_config(ProptestConfig::with_cases(500))]
 
     #[test]
     fn output_always_within_every_limit(segments in prop::collection::vec(segment(), 1..12)) {
@@ -134,22 +137,22 @@ proptest! {
                 continue;
             }
             let command = leg_lengths(&g, &pose);
-            for i in 0..6 {
+            for (i, &c) in command.iter().enumerate() {
                 let f = out.leg_flags[i];
-                if command[i] > hi {
+                if c > hi {
                     prop_assert_eq!(f & (LegFlags::ABOVE_MAX | LegFlags::CLAMPED),
                         LegFlags::ABOVE_MAX | LegFlags::CLAMPED, "leg {} {:?}", i, pose);
                 }
-                if command[i] < lo {
+                if c < lo {
                     prop_assert_eq!(f & (LegFlags::BELOW_MIN | LegFlags::CLAMPED),
                         LegFlags::BELOW_MIN | LegFlags::CLAMPED, "leg {} {:?}", i, pose);
                 }
-                if command[i] >= lo && command[i] <= hi {
+                if c >= lo && c <= hi {
                     prop_assert_eq!(f & (LegFlags::ABOVE_MAX | LegFlags::BELOW_MIN), 0);
                 }
                 // Unchanged means unchanged: no CLAMPED bit, the command went out as it was.
                 if f & LegFlags::CLAMPED == 0 {
-                    prop_assert_eq!(out.length_m[i], command[i]);
+                    prop_assert_eq!(out.length_m[i], c);
                 }
             }
             // The pose after pull-back is the command scaled toward neutral, and it fits.
@@ -210,8 +213,8 @@ fn a_command_beyond_max_is_flagged_and_pulled_back_along_its_line() {
     let command = leg_lengths(&g, &pose);
     assert!(command.iter().any(|&l| l > g.leg_max_m));
     let mut out = limiter.apply(&pose);
-    for i in 0..6 {
-        if command[i] > hi {
+    for (i, &c) in command.iter().enumerate() {
+        if c > hi {
             assert_eq!(out.leg_flags[i] & 18, 18, "leg {i}");
         }
     }
@@ -245,7 +248,11 @@ fn a_command_beyond_max_is_flagged_and_pulled_back_along_its_line() {
         assert!(start[i] != target[i]);
     }
     // Settled on a held command beyond max: still flagged above max, still clamped.
-    assert!(out.leg_flags.iter().zip(command).all(|(f, c)| c <= hi || f & 18 == 18));
+    assert!(out
+        .leg_flags
+        .iter()
+        .zip(command)
+        .all(|(f, c)| c <= hi || f & 18 == 18));
 }
 
 #[test]
@@ -278,7 +285,9 @@ fn a_non_finite_command_holds_and_brakes() {
     let mut checker = Checker::new(g, &limiter);
     // Stop a quarter period in, at full speed.
     for k in 0..50 {
-        checker.check(&limiter.apply(&gentle(k as f64 * DT * 3.0))).unwrap();
+        checker
+            .check(&limiter.apply(&gentle(k as f64 * DT * 3.0)))
+            .unwrap();
     }
     let last = limiter.apply(&gentle(50.0 * DT * 3.0));
     checker.check(&last).unwrap();
@@ -304,8 +313,11 @@ fn speed_and_acceleration_flags() {
     // A jump of 5 mm in one tick from rest: within position limits, 0.9 m/s, 160 m/s^2.
     let out = limiter.apply(&Pose::new(0.0, 0.0, -0.005, 0.0, 0.0, 0.0));
     for f in out.leg_flags {
-        assert_eq!(f & (LegFlags::SPEED | LegFlags::ACCEL | LegFlags::CLAMPED),
-            LegFlags::SPEED | LegFlags::ACCEL | LegFlags::CLAMPED, "{f}");
+        assert_eq!(
+            f & (LegFlags::SPEED | LegFlags::ACCEL | LegFlags::CLAMPED),
+            LegFlags::SPEED | LegFlags::ACCEL | LegFlags::CLAMPED,
+            "{f}"
+        );
         assert_eq!(f & (LegFlags::ABOVE_MAX | LegFlags::BELOW_MIN), 0);
     }
     // A jump of 0.1 mm: slow (0.018 m/s) but a hard start (3.2 m/s^2 is fine; 0.2 mm then none).
@@ -317,7 +329,11 @@ fn speed_and_acceleration_flags() {
     // 1 mm in one tick from rest: 0.18 m/s, but 32 m/s^2.
     let out = limiter.apply(&Pose::new(0.0, 0.0, -0.0012, 0.0, 0.0, 0.0));
     for f in out.leg_flags {
-        assert_eq!(f & (LegFlags::SPEED | LegFlags::ACCEL), LegFlags::ACCEL, "{f}");
+        assert_eq!(
+            f & (LegFlags::SPEED | LegFlags::ACCEL),
+            LegFlags::ACCEL,
+            "{f}"
+        );
     }
 }
 

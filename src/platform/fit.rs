@@ -16,8 +16,8 @@ use std::fmt::Write as _;
 
 use nalgebra::Vector3;
 
-use crate::constants::DEG;
 use super::geometry::{Capabilities, Geometry, AXES, LEGS};
+use crate::constants::DEG;
 
 /// Table A.6, in [`Pose::to_array`] order: excursions (m, m, m, rad, rad, rad).
 pub const TABLE_A6_EXCURSION: [f64; 6] = [0.61, 0.59, 0.49, 20.0 * DEG, 21.0 * DEG, 24.0 * DEG];
@@ -186,7 +186,11 @@ fn cost(p: &Params, options: &FitOptions, centre: f64) -> f64 {
     }
     let g = h.geometry(0.0, 1.0, 1.0);
     (0..6)
-        .map(|a| (g.single_dof_excursion(a) / options.excursion[a]).ln().powi(2))
+        .map(|a| {
+            (g.single_dof_excursion(a) / options.excursion[a])
+                .ln()
+                .powi(2)
+        })
         .sum()
 }
 
@@ -200,7 +204,9 @@ fn nelder_mead(f: &dyn Fn(&Params) -> f64, start: Params, step: Params, evals: u
         simplex.push((x, f(&x)));
     }
     let mut n = 7;
-    let combine = |a: &Params, b: &Params, t: f64| -> Params { std::array::from_fn(|k| a[k] + t * (b[k] - a[k])) };
+    let combine = |a: &Params, b: &Params, t: f64| -> Params {
+        std::array::from_fn(|k| a[k] + t * (b[k] - a[k]))
+    };
     while n < evals {
         simplex.sort_by(|a, b| a.1.total_cmp(&b.1));
         if simplex[6].1 - simplex[0].1 <= 1e-14 {
@@ -216,7 +222,11 @@ fn nelder_mead(f: &dyn Fn(&Params) -> f64, start: Params, step: Params, evals: u
             let expanded = combine(&centroid, &worst.0, -2.0);
             let fe = f(&expanded);
             n += 1;
-            simplex[6] = if fe < fr { (expanded, fe) } else { (reflected, fr) };
+            simplex[6] = if fe < fr {
+                (expanded, fe)
+            } else {
+                (reflected, fr)
+            };
         } else if fr < simplex[5].1 {
             simplex[6] = (reflected, fr);
         } else {
@@ -317,7 +327,10 @@ fn row(v: &Vector3<f64>) -> String {
 impl FittedGeometry {
     /// The largest |relative error| of the six excursions.
     pub fn worst_excursion_error(&self) -> f64 {
-        self.excursion_error.iter().map(|e| e.abs()).fold(0.0, f64::max)
+        self.excursion_error
+            .iter()
+            .map(|e| e.abs())
+            .fold(0.0, f64::max)
     }
 
     /// The text of `config/geometry.toml` for this fit.
@@ -397,7 +410,10 @@ base_joints_m = [",
         for b in &g.base_joints_m {
             let _ = writeln!(t, "    {},", row(b));
         }
-        let _ = writeln!(t, "]\n# Platform joints p_i, platform frame, m.\nplatform_joints_m = [");
+        let _ = writeln!(
+            t,
+            "]\n# Platform joints p_i, platform frame, m.\nplatform_joints_m = ["
+        );
         for p in &g.platform_joints_m {
             let _ = writeln!(t, "    {},", row(p));
         }
@@ -405,4 +421,3 @@ base_joints_m = [",
         t
     }
 }
-

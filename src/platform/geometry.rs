@@ -127,10 +127,7 @@ impl Geometry {
         if g.leg_max_m <= g.leg_min_m {
             return Err(l.error_at(
                 "max_m",
-                format!(
-                    "must exceed min_m = {}, found {}",
-                    g.leg_min_m, g.leg_max_m
-                ),
+                format!("must exceed min_m = {}, found {}", g.leg_min_m, g.leg_max_m),
             ));
         }
         let stroke = g.leg_max_m - g.leg_min_m;
@@ -170,6 +167,13 @@ impl Geometry {
                     ),
                 ));
             }
+        }
+        let det = kinematics::jacobian(&g, &Pose::NEUTRAL).determinant();
+        if !(det.abs() > 1e-9) {
+            return Err(j.error_at(
+                "platform_joints_m",
+                format!("the joints make a singular platform at neutral (leg Jacobian determinant {det:e})"),
+            ));
         }
         root.finish()?;
         Ok(g)

@@ -68,11 +68,7 @@ pub fn leg_speeds(g: &Geometry, pose: &Pose, pose_rate: &Pose) -> [f64; LEGS] {
 
 /// Leg speeds (m/s) from two successive sets of lengths `dt` apart.
 #[inline]
-pub fn leg_speeds_from_lengths(
-    previous: &[f64; LEGS],
-    now: &[f64; LEGS],
-    dt: f64,
-) -> [f64; LEGS] {
+pub fn leg_speeds_from_lengths(previous: &[f64; LEGS], now: &[f64; LEGS], dt: f64) -> [f64; LEGS] {
     std::array::from_fn(|i| (now[i] - previous[i]) / dt)
 }
 
@@ -194,4 +190,3 @@ pub fn forward_kinematics_with(
         iterations += 1;
     }
 }
-

@@ -52,6 +52,12 @@ pub struct LimiterOutput {
 /// exactly at a limit is not flagged by rounding.
 const FLAG_TOLERANCE: f64 = 1e-9;
 
+/// `x > limit`, or x is not a number.
+#[inline]
+fn exceeds(x: f64, limit: f64) -> bool {
+    x.is_nan() || x > limit
+}
+
 /// The safety limiter. Create with [`Limiter::new`], then call [`Limiter::apply`] every tick.
 #[derive(Debug, Clone)]
 pub struct Limiter {
@@ -82,9 +88,11 @@ impl Limiter {
         let (lo, hi) = geometry.usable_range_m();
         let dv = geometry.max_accel_mps2 * dt;
         let v_max = geometry.max_speed_mps;
-        let radius = |j: &[nalgebra::Vector3<f64>; LEGS]| j.iter().map(|v| v.norm()).fold(0.0, f64::max);
-        let translation_bound =
-            geometry.leg_max_m + radius(&geometry.base_joints_m) + radius(&geometry.platform_joints_m);
+        let radius =
+            |j: &[nalgebra::Vector3<f64>; LEGS]| j.iter().map(|v| v.norm()).fold(0.0, f64::max);
+        let translation_bound = geometry.leg_max_m
+            + radius(&geometry.base_joints_m)
+            + radius(&geometry.platform_joints_m);
         let mut l = Limiter {
             geometry,
             dt,
@@ -189,7 +197,9 @@ impl Limiter {
         }
         let unit = self.dv * self.dt;
         // F(n) = unit n (n + 1) / 2 is the value at v = n dv; find F(n) <= room < F(n + 1).
-        let mut n = ((1.0 + 8.0 * room / unit).sqrt() * 0.5 - 0.5).floor().max(0.0);
+        let mut n = ((1.0 + 8.0 * room / unit).sqrt() * 0.5 - 0.5)
+            .floor()
+            .max(0.0);
         while unit * (n + 1.0) * (n + 2.0) * 0.5 <= room {
             n += 1.0;
         }
@@ -292,14 +302,17 @@ impl Limiter {
                 if c < self.lo {
                     flags[i] |= LegFlags::BELOW_MIN;
                 }
-                if !(c <= self.hi) {
+                if exceeds(c, self.hi) {
                     flags[i] |= LegFlags::ABOVE_MAX;
                 }
                 let vc = (c - reference[i]) / self.dt;
-                if !(vc.abs() <= self.v_max * (1.0 + FLAG_TOLERANCE)) {
+                if exceeds(vc.abs(), self.v_max * (1.0 + FLAG_TOLERANCE)) {
                     flags[i] |= LegFlags::SPEED;
                 }
-                if !((vc - reference_speed[i]).abs() <= self.dv * (1.0 + FLAG_TOLERANCE)) {
+                if exceeds(
+                    (vc - reference_speed[i]).abs(),
+                    self.dv * (1.0 + FLAG_TOLERANCE),
+                ) {
                     flags[i] |= LegFlags::ACCEL;
                 }
                 self.command_speed[i] = vc;
@@ -326,7 +339,10 @@ impl Limiter {
         };
         for i in 0..LEGS {
             let (l, v, t) = (self.length[i], self.speed[i], target[i]);
-            let ub = self.v_max.min(v + self.dv).min(self.max_speed_within(self.hi - l));
+            let ub = self
+                .v_max
+                .min(v + self.dv)
+                .min(self.max_speed_within(self.hi - l));
             let lb = (-self.v_max)
                 .max(v - self.dv)
                 .max(-self.max_speed_within(l - self.lo));
