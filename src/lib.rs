@@ -23,3 +23,4 @@ pub mod tuning;
 pub mod validate;
 pub mod fidelity;
 pub mod report;
+pub mod protocol;

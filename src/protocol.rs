@@ -41,19 +41,9 @@ pub struct AircraftState {
     pub publish_monotonic_ns: u64,
 }
 
-/// Leg flag bits of [`ActuatorCommand::leg_flags`].
-pub mod leg_flags {
-    /// The command from the MDA was below the leg's minimum length.
-    pub const BELOW_MIN: u32 = 1;
-    /// It was above the maximum length.
-    pub const ABOVE_MAX: u32 = 2;
-    /// It was faster than the leg's speed limit.
-    pub const SPEED: u32 = 4;
-    /// It accelerated harder than the leg's acceleration limit.
-    pub const ACCEL: u32 = 8;
-    /// The limiter changed the command.
-    pub const CLAMPED: u32 = 16;
-}
+/// Leg flag bits of [`ActuatorCommand::leg_flags`]: 1 below minimum, 2 above maximum, 4 speed,
+/// 8 acceleration, 16 clamped (defined with the limiter that raises them).
+pub use crate::platform::flags::LegFlags as leg_flags;
 
 /// Status bits of [`ActuatorCommand::status_flags`].
 pub mod status_flags {

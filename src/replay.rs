@@ -15,6 +15,7 @@ use crate::error::{io_error, Error};
 use crate::frames::Pose;
 use crate::mda::PARAM_NAMES;
 use crate::pipeline::{sample_of, Pipeline};
+use crate::platform::geometry::{Geometry, LEGS};
 use crate::plots::{self, Panel, Series, AIRCRAFT, PALETTE, SIMULATOR};
 use crate::scenario::Scenario;
 use crate::tuning::Tuning;
@@ -34,6 +35,14 @@ pub struct TickRecord {
     pub tilt: [f64; 2],
     pub tilt_rate: [f64; 2],
     pub params: [f64; 16],
+    /// Leg lengths (m) and speeds (m/s) after the limiter.
+    pub legs: [f64; LEGS],
+    pub leg_speeds: [f64; LEGS],
+    /// OR of the six legs' flag bits (1 below min, 2 above max, 4 speed, 8 acceleration,
+    /// 16 clamped).
+    pub flags: u32,
+    /// Buffet heave acceleration, m/s^2.
+    pub buffet_accel: f64,
     pub perception_error: f64,
     pub rejection: Option<Rejection>,
     pub mda_fault: bool,
@@ -54,38 +63,42 @@ pub const STATUS_INPUT_INVALID: u32 = 2;
 /// Status bit of a tick on which the MDA produced a non-finite value and was reset.
 pub const STATUS_MDA_RESET: u32 = 32;
 
-/// Replay `scenario` through `tuning`, in memory.
-pub fn run(tuning: &Tuning, config: &Config, scenario: &Scenario, progress: bool) -> ReplayRun {
+/// Replay `scenario` through `tuning`, in memory, on the platform of `geometry`.
+pub fn run(tuning: &Tuning, config: &Config, geometry: &Geometry, scenario: &Scenario, progress: bool) -> ReplayRun {
     let started = Instant::now();
     let dt = TICK_DT_S;
-    let mut pipeline = Pipeline::new(tuning, config, dt);
+    let mut pipeline = Pipeline::new(tuning, config, *geometry, dt);
     let total = (scenario.duration_s() / dt) as usize + 1;
     let mut records = Vec::with_capacity(total);
     let show = progress && std::io::stderr().is_terminal() && total > 20_000;
     for (k, (t, row)) in scenario.ticks(dt).enumerate() {
         let sample = sample_of(k as u64, t, row.specific_force, row.body_rates, row.alpha_deg, row.flap_deg);
-        let r = pipeline.tick(&sample, false);
+        let (cue, legs) = pipeline.tick(&sample, false);
         let mut status = 0;
-        if r.rejection.is_some() {
+        if cue.rejection.is_some() {
             status |= STATUS_INPUT_INVALID;
         }
-        if r.mda_fault {
+        if cue.fault {
             status |= STATUS_MDA_RESET;
         }
         records.push(TickRecord {
             t_s: t,
-            pose: r.pose,
-            f_sim: r.cab.specific_force,
-            w_sim: r.cab.body_rates,
+            pose: legs.pose,
+            f_sim: cue.cab.specific_force,
+            w_sim: cue.cab.body_rates,
             f_aa: row.specific_force,
             w_aa: row.body_rates,
             attitude_deg: row.attitude_deg,
-            tilt: r.mda.tilt,
-            tilt_rate: r.mda.tilt_rate,
-            params: pipeline.mda.params(),
-            perception_error: r.perception_error,
-            rejection: r.rejection,
-            mda_fault: r.mda_fault,
+            tilt: cue.mda.tilt,
+            tilt_rate: cue.mda.tilt_rate,
+            params: pipeline.cueing.motion.params(),
+            legs: legs.length_m,
+            leg_speeds: legs.speed_mps,
+            flags: legs.leg_flags.iter().fold(0, |a, f| a | f),
+            buffet_accel: cue.buffet.accel_mps2,
+            perception_error: cue.perception_error,
+            rejection: cue.rejection,
+            mda_fault: cue.fault,
             status_flags: status,
         });
         if show && k % 5000 == 0 {
@@ -101,7 +114,7 @@ pub fn run(tuning: &Tuning, config: &Config, scenario: &Scenario, progress: bool
     if show {
         eprintln!("\rreplay {}: 100.0%{:30}", tuning.name, "");
     }
-    let summary = summarize(tuning, scenario, &pipeline, &records, dt, started.elapsed().as_secs_f64());
+    let summary = summarize(tuning, scenario, geometry, &pipeline, &records, dt, started.elapsed().as_secs_f64());
     ReplayRun {
         tuning: tuning.name.clone(),
         records,
@@ -109,13 +122,22 @@ pub fn run(tuning: &Tuning, config: &Config, scenario: &Scenario, progress: bool
     }
 }
 
-fn summarize(tuning: &Tuning, scenario: &Scenario, p: &Pipeline, records: &[TickRecord], dt: f64, wall: f64) -> serde_json::Value {
+fn summarize(tuning: &Tuning, scenario: &Scenario, geometry: &Geometry, p: &Pipeline, records: &[TickRecord], dt: f64, wall: f64) -> serde_json::Value {
     let max_abs = |f: &dyn Fn(&TickRecord) -> f64| records.iter().map(|r| f(r).abs()).fold(0.0, f64::max);
-    let nonfinite = records.iter().filter(|r| r.mda_fault || !r.pose.is_finite()).count();
+    let nonfinite = records.iter().filter(|r| r.mda_fault || !r.pose.is_finite() || r.legs.iter().any(|l| !l.is_finite())).count();
+    let leg_min = records.iter().flat_map(|r| r.legs).fold(f64::INFINITY, f64::min);
+    let leg_max = records.iter().flat_map(|r| r.legs).fold(f64::NEG_INFINITY, f64::max);
+    let flagged = records.iter().filter(|r| r.flags != 0).count();
+    let mut by_flag = serde_json::Map::new();
+    for bit in [1u32, 2, 4, 8, 16] {
+        let name = crate::platform::flags::LegFlags(bit).names().next().unwrap_or("unknown");
+        by_flag.insert(name.to_string(), json!(records.iter().filter(|r| r.flags & bit != 0).count()));
+    }
     let invalid = records.iter().filter(|r| r.rejection.is_some()).count();
+    let cue = &p.cueing;
     let rejections: serde_json::Map<String, serde_json::Value> = Rejection::ALL
         .iter()
-        .map(|r| (r.name().to_string(), json!(p.validator.rejected[*r as usize])))
+        .map(|r| (r.name().to_string(), json!(cue.validator.rejected[*r as usize])))
         .collect();
     let last = records.last().map(|r| r.params).unwrap_or([0.0; 16]);
     let params: serde_json::Map<String, serde_json::Value> = PARAM_NAMES.iter().zip(last).map(|(n, v)| (n.to_string(), json!(v))).collect();
@@ -134,45 +156,98 @@ fn summarize(tuning: &Tuning, scenario: &Scenario, p: &Pipeline, records: &[Tick
             "yaw_deg": max_abs(&|r| r.pose.yaw) / DEG,
         },
         "max_tilt_rate_deg_s": {"roll": max_abs(&|r| r.tilt_rate[0]) / DEG, "pitch": max_abs(&|r| r.tilt_rate[1]) / DEG},
-        "perception_error": {"rms": p.perception.rms(), "max": p.perception.max},
+        "leg_length_m": {"min": leg_min, "max": leg_max},
+        "leg_limits_m": {"min": geometry.leg_min_m, "max": geometry.leg_max_m},
+        "leg_usable_m": {"min": geometry.usable_range_m().0, "max": geometry.usable_range_m().1},
+        "limit_flag_ticks": flagged,
+        "limit_flag_ticks_by_kind": by_flag,
+        "perception_error": {"rms": cue.perception.rms(), "max": cue.perception.max},
         "final_params": params,
         "wall_time_s": wall,
     })
 }
 
+const LEG_NAMES: [&str; LEGS] = ["l1_m", "l2_m", "l3_m", "l4_m", "l5_m", "l6_m"];
+const LEG_SPEED_NAMES: [&str; LEGS] = ["v1_mps", "v2_mps", "v3_mps", "v4_mps", "v5_mps", "v6_mps"];
+
+/// Every column of `motion.csv`, name and value, in order: the header and the rows both come
+/// from here, so they cannot disagree.
+fn columns(r: &TickRecord, emit: &mut dyn FnMut(&'static str, f64)) {
+    let p = r.pose;
+    for (name, v) in [
+        ("t_s", r.t_s),
+        ("x_m", p.x),
+        ("y_m", p.y),
+        ("z_m", p.z),
+        ("roll_rad", p.roll),
+        ("pitch_rad", p.pitch),
+        ("yaw_rad", p.yaw),
+        ("fx_sim_mps2", r.f_sim.x),
+        ("fy_sim_mps2", r.f_sim.y),
+        ("fz_sim_mps2", r.f_sim.z),
+        ("p_sim_radps", r.w_sim.x),
+        ("q_sim_radps", r.w_sim.y),
+        ("r_sim_radps", r.w_sim.z),
+    ] {
+        emit(name, v);
+    }
+    for (name, v) in LEG_NAMES.iter().zip(r.legs) {
+        emit(name, v);
+    }
+    emit("flags", r.flags as f64);
+    emit("status_flags", r.status_flags as f64);
+    for (name, v) in PARAM_NAMES.iter().zip(r.params) {
+        emit(name, v);
+    }
+    for (name, v) in [
+        ("fx_aa_mps2", r.f_aa.x),
+        ("fy_aa_mps2", r.f_aa.y),
+        ("fz_aa_mps2", r.f_aa.z),
+        ("p_aa_radps", r.w_aa.x),
+        ("q_aa_radps", r.w_aa.y),
+        ("r_aa_radps", r.w_aa.z),
+    ] {
+        emit(name, v);
+    }
+    for (name, v) in LEG_SPEED_NAMES.iter().zip(r.leg_speeds) {
+        emit(name, v);
+    }
+    for (name, v) in [
+        ("buffet_az_mps2", r.buffet_accel),
+        ("roll_tilt_rad", r.tilt[0]),
+        ("pitch_tilt_rad", r.tilt[1]),
+        ("roll_tilt_rate_radps", r.tilt_rate[0]),
+        ("pitch_tilt_rate_radps", r.tilt_rate[1]),
+        ("perception_error", r.perception_error),
+    ] {
+        emit(name, v);
+    }
+}
+
 /// The columns of `motion.csv`.
-pub fn csv_header() -> Vec<String> {
-    let mut h: Vec<String> = [
-        "t_s",
-        "x_m",
-        "y_m",
-        "z_m",
-        "roll_rad",
-        "pitch_rad",
-        "yaw_rad",
-        "fx_sim_mps2",
-        "fy_sim_mps2",
-        "fz_sim_mps2",
-        "p_sim_radps",
-        "q_sim_radps",
-        "r_sim_radps",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    h.extend(["fx_aa_mps2", "fy_aa_mps2", "fz_aa_mps2", "p_aa_radps", "q_aa_radps", "r_aa_radps"].map(String::from));
-    h.extend(["flags", "status_flags"].map(String::from));
-    h.extend(PARAM_NAMES.iter().map(|s| s.to_string()));
-    h.extend(
-        [
-            "roll_tilt_rad",
-            "pitch_tilt_rad",
-            "roll_tilt_rate_radps",
-            "pitch_tilt_rate_radps",
-            "perception_error",
-        ]
-        .map(String::from),
-    );
+pub fn csv_header() -> Vec<&'static str> {
+    let mut h = Vec::new();
+    let blank = TickRecord {
+        t_s: 0.0,
+        pose: Pose::NEUTRAL,
+        f_sim: Vector3::zeros(),
+        w_sim: Vector3::zeros(),
+        f_aa: Vector3::zeros(),
+        w_aa: Vector3::zeros(),
+        attitude_deg: None,
+        tilt: [0.0; 2],
+        tilt_rate: [0.0; 2],
+        params: [0.0; 16],
+        legs: [0.0; LEGS],
+        leg_speeds: [0.0; LEGS],
+        flags: 0,
+        buffet_accel: 0.0,
+        perception_error: 0.0,
+        rejection: None,
+        mda_fault: false,
+        status_flags: 0,
+    };
+    columns(&blank, &mut |name, _| h.push(name));
     h
 }
 
@@ -184,21 +259,13 @@ fn write_motion_csv(path: &Path, run: &ReplayRun) -> Result<(), Error> {
     let mut row: Vec<String> = Vec::new();
     for r in &run.records {
         row.clear();
-        let p = r.pose;
-        let nums = [
-            p.x, p.y, p.z, p.roll, p.pitch, p.yaw, r.f_sim.x, r.f_sim.y, r.f_sim.z, r.w_sim.x, r.w_sim.y, r.w_sim.z, r.f_aa.x, r.f_aa.y,
-            r.f_aa.z, r.w_aa.x, r.w_aa.y, r.w_aa.z,
-        ];
-        row.push(format!("{:.6}", r.t_s));
-        row.extend(nums.iter().map(|v| format!("{v:.7e}")));
-        row.push("0".to_string());
-        row.push(r.status_flags.to_string());
-        row.extend(r.params.iter().map(|v| format!("{v:.7e}")));
-        row.extend(
-            [r.tilt[0], r.tilt[1], r.tilt_rate[0], r.tilt_rate[1], r.perception_error]
-                .iter()
-                .map(|v| format!("{v:.7e}")),
-        );
+        columns(r, &mut |name, v| {
+            row.push(match name {
+                "t_s" => format!("{v:.6}"),
+                "flags" | "status_flags" => format!("{}", v as u32),
+                _ => format!("{v:.7e}"),
+            })
+        });
         w.write_record(&row).map_err(csv_err)?;
     }
     w.flush().map_err(|e| io_error(path, e))?;
@@ -319,6 +386,17 @@ pub fn write_plots(dir: &Path, run: &ReplayRun) -> Result<Vec<PathBuf>, Error> {
         .collect();
     let p = dir.join("adaptive_parameters.png");
     plots::time_history(&p, &title("Adaptive parameters"), "time (s)", &params)?;
+    out.push(p);
+
+    let limits = run.summary["leg_limits_m"].clone();
+    let (lo, hi) = (limits["min"].as_f64().unwrap_or(0.0), limits["max"].as_f64().unwrap_or(0.0));
+    let mut leg_series: Vec<Series> =
+        (0..LEGS).map(|i| Series::new(format!("leg {}", i + 1), PALETTE[i % PALETTE.len()], column(run, |r| r.legs[i]))).collect();
+    leg_series.push(Series::new("min", AIRCRAFT, column(run, |_| lo)).dashed());
+    leg_series.push(Series::new("max", AIRCRAFT, column(run, |_| hi)).dashed());
+    let flagged = vec![Series::new("flags (OR of legs)", PALETTE[1], column(run, |r| r.flags as f64))];
+    let p = dir.join("legs.png");
+    plots::time_history(&p, &title("Actuator lengths"), "time (s)", &[Panel::new("length (m)", leg_series), Panel::new("leg flags", flagged)])?;
     out.push(p);
 
     let perception = vec![Panel::new(

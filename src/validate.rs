@@ -22,6 +22,12 @@ pub struct AircraftSample {
     pub flap_deg: f64,
 }
 
+impl Default for AircraftSample {
+    fn default() -> Self {
+        Self::neutral()
+    }
+}
+
 impl AircraftSample {
     /// Straight and level, unaccelerated: f = (0, 0, -g), no rates. What the MDA is fed while the
     /// input is stale, so that the platform washes out.
