@@ -169,7 +169,7 @@ impl Geometry {
             }
         }
         let det = kinematics::jacobian(&g, &Pose::NEUTRAL).determinant();
-        if !(det.abs() > 1e-9) {
+        if det.is_nan() || det.abs() <= 1e-9 {
             return Err(j.error_at(
                 "platform_joints_m",
                 format!("the joints make a singular platform at neutral (leg Jacobian determinant {det:e})"),
