@@ -597,8 +597,9 @@ def s5_windshear():
         c = {}
         r = math.hypot(x, y)
         along = x * hn + y * he  # < 0 before the centre
-        w = mb.down(r, entry_side=along < 0)
-        uo = mb.outflow(r)
+        fade = ramp(t, 5.0, 10.0)  # the field is faded in after 5 s of trimmed approach
+        w = mb.down(r, entry_side=along < 0) * fade
+        uo = mb.outflow(r) * fade
         c['gust_d'] = w
         c['gust_n'] = uo * (x / r if r > 1 else 0.0)
         c['gust_e'] = uo * (y / r if r > 1 else 0.0)
