@@ -13,8 +13,7 @@ use hexcue::platform::kinematics::{forward_kinematics, leg_lengths};
 use hexcue::platform::{Geometry, Limiter};
 
 fn geometry() -> Geometry {
-    Geometry::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("config/geometry.toml"))
-        .expect("config/geometry.toml")
+    Geometry::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("config/geometry.toml")).expect("config/geometry.toml")
 }
 
 /// A smooth in-range trajectory: the usual tick.

@@ -118,11 +118,7 @@ pub const NOISE_PSD: f64 = 0.0045;
 /// alpha_b and alpha_CLmax (deg) at a flap setting (deg): Table B.5, linear in flap, clamped to
 /// 0-30 deg. A non-finite flap reads as 0.
 pub fn buffet_alphas(flap_deg: f64) -> (f64, f64) {
-    let f = if flap_deg.is_finite() {
-        flap_deg.clamp(0.0, 30.0)
-    } else {
-        0.0
-    };
+    let f = if flap_deg.is_finite() { flap_deg.clamp(0.0, 30.0) } else { 0.0 };
     for w in TABLE_B5.windows(2) {
         let (f0, b0, c0) = w[0];
         let (f1, b1, c1) = w[1];
@@ -244,8 +240,7 @@ impl HeaveStage {
         let v_pred = self.v + h * self.a;
         let x_pred = self.x + h * self.v;
         // a = y - C1 (v_pred + h a) - C0 (x_pred + h (v_pred + h a))
-        let a = (y - Self::C1 * v_pred - Self::C0 * (x_pred + h * v_pred))
-            / (1.0 + Self::C1 * h + Self::C0 * h * h);
+        let a = (y - Self::C1 * v_pred - Self::C0 * (x_pred + h * v_pred)) / (1.0 + Self::C1 * h + Self::C0 * h * h);
         let v = v_pred + h * a;
         self.x = x_pred + h * v;
         self.v = v;
@@ -340,10 +335,7 @@ impl Buffet {
             f.lp6.settle(scale_factor(alpha_deg, self.flap));
         }
         let flap = f.lp7.step(self.flap);
-        let scale = f
-            .lp6
-            .step(scale_factor(alpha_deg, flap))
-            .clamp(0.0, MAX_SCALE);
+        let scale = f.lp6.step(scale_factor(alpha_deg, flap)).clamp(0.0, MAX_SCALE);
         let w: f64 = StandardNormal.sample(&mut self.rng);
         let u = f.lp8.step(self.sigma * scale * w);
         let mut y = KR[3] * u;
@@ -402,17 +394,9 @@ pub fn design_rms(scale: f64) -> f64 {
 
 /// `hexcue buffet`: write the buffet alone at a constant angle of attack and flap setting, CSV
 /// `t_s, az_mps2, scale` at 180 Hz (contract, "buffet output"), `seconds` long.
-pub fn write_csv(
-    path: &Path,
-    alpha_deg: f64,
-    flap_deg: f64,
-    seconds: f64,
-    seed: u64,
-) -> Result<(), Error> {
+pub fn write_csv(path: &Path, alpha_deg: f64, flap_deg: f64, seconds: f64, seed: u64) -> Result<(), Error> {
     let bad = |field: &str, v: f64, what: &str| {
-        Error::Input(
-            InputError::new("command line", format!("{what}, found {v}")).field(field.to_string()),
-        )
+        Error::Input(InputError::new("command line", format!("{what}, found {v}")).field(field.to_string()))
     };
     if !alpha_deg.is_finite() {
         return Err(bad("--alpha-deg", alpha_deg, "must be a finite number"));
@@ -426,8 +410,7 @@ pub fn write_csv(
     let ticks = (seconds / TICK_DT_S).round().max(1.0) as u64;
     let failed = |e: csv::Error| Error::runtime(format!("{}: {e}", path.display()));
     let mut w = csv::Writer::from_path(path).map_err(failed)?;
-    w.write_record(["t_s", "az_mps2", "scale"])
-        .map_err(failed)?;
+    w.write_record(["t_s", "az_mps2", "scale"]).map_err(failed)?;
     let mut b = Buffet::new(seed);
     for k in 0..ticks {
         let s = b.step(alpha_deg, flap_deg);

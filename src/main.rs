@@ -122,13 +122,22 @@ fn run(cli: Cli) -> Result<()> {
             let geometry = Geometry::load(&config.geometry)?;
             let report = geometry_report(&geometry);
             if json {
-                println!("{}", serde_json::to_string_pretty(&report).map_err(|e| Error::runtime(e.to_string()))?);
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&report).map_err(|e| Error::runtime(e.to_string()))?
+                );
             } else {
                 print_geometry(&report);
             }
             Ok(())
         }
-        Command::Buffet { alpha_deg, flap_deg, seconds, seed, out } => hexcue::buffet::write_csv(&out, alpha_deg, flap_deg, seconds, seed),
+        Command::Buffet {
+            alpha_deg,
+            flap_deg,
+            seconds,
+            seed,
+            out,
+        } => hexcue::buffet::write_csv(&out, alpha_deg, flap_deg, seconds, seed),
     }
 }
 
@@ -136,7 +145,14 @@ fn print_geometry(r: &serde_json::Value) {
     let d = &r["single_dof"];
     let v = &r["single_dof_speed"];
     println!("single-degree-of-freedom capabilities (excursion, speed):");
-    for (axis, unit, vunit) in [("surge", "m", "mps"), ("sway", "m", "mps"), ("heave", "m", "mps"), ("roll", "deg", "deg_s"), ("pitch", "deg", "deg_s"), ("yaw", "deg", "deg_s")] {
+    for (axis, unit, vunit) in [
+        ("surge", "m", "mps"),
+        ("sway", "m", "mps"),
+        ("heave", "m", "mps"),
+        ("roll", "deg", "deg_s"),
+        ("pitch", "deg", "deg_s"),
+        ("yaw", "deg", "deg_s"),
+    ] {
         println!(
             "  {axis:6} {:8.3} {unit:3}  {:8.3} {}",
             d[format!("{axis}_{unit}")].as_f64().unwrap_or(f64::NAN),
@@ -145,7 +161,10 @@ fn print_geometry(r: &serde_json::Value) {
         );
     }
     let l = &r["leg"];
-    println!("legs: {} to {} m (neutral {} m), {} m/s, {} m/s^2", l["min_m"], l["max_m"], l["neutral_m"], l["max_speed_mps"], l["max_accel_mps2"]);
+    println!(
+        "legs: {} to {} m (neutral {} m), {} m/s, {} m/s^2",
+        l["min_m"], l["max_m"], l["neutral_m"], l["max_speed_mps"], l["max_accel_mps2"]
+    );
 }
 
 fn main() {

@@ -30,7 +30,11 @@ pub struct Motion {
 
 impl Motion {
     pub fn new(tuning: &Tuning, config: &Config, dt: f64) -> Self {
-        Self { name: fixed_str(&tuning.name), mda: Mda::new(tuning, &config.capabilities, dt), scales: PerceptionScales::of(tuning) }
+        Self {
+            name: fixed_str(&tuning.name),
+            mda: Mda::new(tuning, &config.capabilities, dt),
+            scales: PerceptionScales::of(tuning),
+        }
     }
 
     pub fn name(&self) -> &str {
@@ -44,7 +48,11 @@ impl Motion {
 pub fn smoothstep(tau: f64) -> (f64, f64, f64) {
     let t = tau.clamp(0.0, 1.0);
     let (t2, t3) = (t * t, t * t * t);
-    (t3 * (10.0 - 15.0 * t + 6.0 * t2), 30.0 * t2 * (1.0 - t) * (1.0 - t), 60.0 * t * (1.0 - t) * (1.0 - 2.0 * t))
+    (
+        t3 * (10.0 - 15.0 * t + 6.0 * t2),
+        30.0 * t2 * (1.0 - t) * (1.0 - t),
+        60.0 * t * (1.0 - t) * (1.0 - 2.0 * t),
+    )
 }
 
 /// `(1 - s) a + s b` along the blend, with the derivative terms of the moving weight:
@@ -93,7 +101,14 @@ pub struct MdaStage {
 
 impl MdaStage {
     pub fn new(active: Box<Motion>, transition_s: f64, dt: f64) -> Self {
-        Self { active, incoming: None, retired: None, tau: 0.0, tau_step: dt / transition_s.max(dt), dt }
+        Self {
+            active,
+            incoming: None,
+            retired: None,
+            tau: 0.0,
+            tau_step: dt / transition_s.max(dt),
+            dt,
+        }
     }
 
     pub fn active(&self) -> &Motion {
@@ -262,7 +277,11 @@ impl Cueing {
                 self.held
             }
             CueInput::Hold => self.held,
-            CueInput::Neutral => AircraftSample { seq: self.held.seq, time_s: self.held.time_s, ..AircraftSample::neutral() },
+            CueInput::Neutral => AircraftSample {
+                seq: self.held.seq,
+                time_s: self.held.time_s,
+                ..AircraftSample::neutral()
+            },
         };
         // 2. The motion drive algorithm (two of them, blended, during a tuning switch).
         let mut mda = self.motion.tick(&used.specific_force, &used.angular_rate);
@@ -285,7 +304,16 @@ impl Cueing {
         let cab = cab_motion(&pose, &accel, &mda.euler_rates);
         let perception_error = perception_error(&cab, &used.specific_force, &used.angular_rate, self.motion.scales());
         self.perception.add(perception_error);
-        Cue { rejection, fault, input: used, mda, buffet, pose, cab, perception_error }
+        Cue {
+            rejection,
+            fault,
+            input: used,
+            mda,
+            buffet,
+            pose,
+            cab,
+            perception_error,
+        }
     }
 }
 
@@ -298,7 +326,10 @@ pub struct Pipeline {
 
 impl Pipeline {
     pub fn new(tuning: &Tuning, config: &Config, geometry: Geometry, dt: f64) -> Self {
-        Self { cueing: Cueing::new(Box::new(Motion::new(tuning, config, dt)), config, dt), limiter: Limiter::new(geometry, dt) }
+        Self {
+            cueing: Cueing::new(Box::new(Motion::new(tuning, config, dt)), config, dt),
+            limiter: Limiter::new(geometry, dt),
+        }
     }
 
     #[inline]
@@ -312,5 +343,12 @@ impl Pipeline {
 
 /// The aircraft sample of a scenario row.
 pub fn sample_of(seq: u64, t: f64, f: Vector3<f64>, w: Vector3<f64>, alpha_deg: f64, flap_deg: f64) -> AircraftSample {
-    AircraftSample { seq, time_s: t, specific_force: f, angular_rate: w, alpha_rad: alpha_deg * crate::constants::DEG, flap_deg }
+    AircraftSample {
+        seq,
+        time_s: t,
+        specific_force: f,
+        angular_rate: w,
+        alpha_rad: alpha_deg * crate::constants::DEG,
+        flap_deg,
+    }
 }

@@ -301,13 +301,34 @@ pub fn fixed_str<const N: usize>(s: &str) -> [u8; N] {
     f
 }
 
-/// Every field of every payload with its offset, size, type and unit: what `docs/protocol.md`
-/// and the Python and C mirrors are checked against.
-pub fn layout() -> Vec<(&'static str, Vec<(&'static str, usize, usize, &'static str)>, usize)> {
+/// One field of a payload: name, offset, size (bytes) and type.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FieldLayout {
+    pub name: &'static str,
+    pub offset: usize,
+    pub size: usize,
+    pub ty: &'static str,
+}
+
+/// One payload: its Rust name, fields and total size.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PayloadLayout {
+    pub name: &'static str,
+    pub fields: Vec<FieldLayout>,
+    pub size: usize,
+}
+
+/// Every field of every payload with its offset, size and type: what `docs/protocol.md` and the
+/// Python and C mirrors are checked against.
+pub fn layout() -> Vec<PayloadLayout> {
     use std::mem::{offset_of, size_of};
     macro_rules! fields {
         ($t:ty, $( $f:ident : $ty:literal ),* ) => {
-            (stringify!($t), vec![ $( (stringify!($f), offset_of!($t, $f), size_of_field(|v: &$t| &v.$f), $ty) ),* ], size_of::<$t>())
+            PayloadLayout {
+                name: stringify!($t),
+                fields: vec![ $( FieldLayout { name: stringify!($f), offset: offset_of!($t, $f), size: size_of_field(|v: &$t| &v.$f), ty: $ty } ),* ],
+                size: size_of::<$t>(),
+            }
         };
     }
     fn size_of_field<T, F>(_: impl Fn(&T) -> &F) -> usize {

@@ -122,9 +122,20 @@ pub fn run(tuning: &Tuning, config: &Config, geometry: &Geometry, scenario: &Sce
     }
 }
 
-fn summarize(tuning: &Tuning, scenario: &Scenario, geometry: &Geometry, p: &Pipeline, records: &[TickRecord], dt: f64, wall: f64) -> serde_json::Value {
+fn summarize(
+    tuning: &Tuning,
+    scenario: &Scenario,
+    geometry: &Geometry,
+    p: &Pipeline,
+    records: &[TickRecord],
+    dt: f64,
+    wall: f64,
+) -> serde_json::Value {
     let max_abs = |f: &dyn Fn(&TickRecord) -> f64| records.iter().map(|r| f(r).abs()).fold(0.0, f64::max);
-    let nonfinite = records.iter().filter(|r| r.mda_fault || !r.pose.is_finite() || r.legs.iter().any(|l| !l.is_finite())).count();
+    let nonfinite = records
+        .iter()
+        .filter(|r| r.mda_fault || !r.pose.is_finite() || r.legs.iter().any(|l| !l.is_finite()))
+        .count();
     let leg_min = records.iter().flat_map(|r| r.legs).fold(f64::INFINITY, f64::min);
     let leg_max = records.iter().flat_map(|r| r.legs).fold(f64::NEG_INFINITY, f64::max);
     let flagged = records.iter().filter(|r| r.flags != 0).count();
@@ -390,13 +401,19 @@ pub fn write_plots(dir: &Path, run: &ReplayRun) -> Result<Vec<PathBuf>, Error> {
 
     let limits = run.summary["leg_limits_m"].clone();
     let (lo, hi) = (limits["min"].as_f64().unwrap_or(0.0), limits["max"].as_f64().unwrap_or(0.0));
-    let mut leg_series: Vec<Series> =
-        (0..LEGS).map(|i| Series::new(format!("leg {}", i + 1), PALETTE[i % PALETTE.len()], column(run, |r| r.legs[i]))).collect();
+    let mut leg_series: Vec<Series> = (0..LEGS)
+        .map(|i| Series::new(format!("leg {}", i + 1), PALETTE[i % PALETTE.len()], column(run, |r| r.legs[i])))
+        .collect();
     leg_series.push(Series::new("min", AIRCRAFT, column(run, |_| lo)).dashed());
     leg_series.push(Series::new("max", AIRCRAFT, column(run, |_| hi)).dashed());
     let flagged = vec![Series::new("flags (OR of legs)", PALETTE[1], column(run, |r| r.flags as f64))];
     let p = dir.join("legs.png");
-    plots::time_history(&p, &title("Actuator lengths"), "time (s)", &[Panel::new("length (m)", leg_series), Panel::new("leg flags", flagged)])?;
+    plots::time_history(
+        &p,
+        &title("Actuator lengths"),
+        "time (s)",
+        &[Panel::new("length (m)", leg_series), Panel::new("leg flags", flagged)],
+    )?;
     out.push(p);
 
     let perception = vec![Panel::new(

@@ -9,9 +9,7 @@ const DEEP_STALL_DEG: f64 = 30.0;
 fn accel(seed: u64, seconds: f64) -> Vec<f64> {
     let mut b = Buffet::new(seed);
     let n = (seconds / TICK_DT_S).round() as usize;
-    (0..n)
-        .map(|_| b.step(DEEP_STALL_DEG, 0.0).accel_mps2)
-        .collect()
+    (0..n).map(|_| b.step(DEEP_STALL_DEG, 0.0).accel_mps2).collect()
 }
 
 fn rms(x: &[f64]) -> f64 {
@@ -57,10 +55,7 @@ fn welch(x: &[f64], freqs: &[f64]) -> Vec<f64> {
 fn rms_at_scale_1_2_is_0_28() {
     let a = accel(7, 120.0);
     let r = rms(&a);
-    println!(
-        "RMS over 120 s at scale 1.2: {r:.4} m/s^2 (design {:.4})",
-        design_rms(MAX_SCALE)
-    );
+    println!("RMS over 120 s at scale 1.2: {r:.4} m/s^2 (design {:.4})", design_rms(MAX_SCALE));
     assert!((r / 0.28 - 1.0).abs() < 0.10, "RMS {r} m/s^2");
     // The design figure, from the filters and the documented noise intensity alone.
     assert!((design_rms(MAX_SCALE) / 0.28 - 1.0).abs() < 0.01);
@@ -90,10 +85,7 @@ fn spectrum_peaks_at_the_band_pass_frequencies() {
     for f0 in [2.5, 6.0, 9.0] {
         let (f_peak, p_peak) = max_in(f0 - 0.7, f0 + 0.7);
         println!("peak near {f0} Hz: {f_peak:.2} Hz, {p_peak:.3e} (m/s^2)^2/Hz");
-        assert!(
-            (f_peak - f0).abs() <= 0.3,
-            "peak near {f0} Hz found at {f_peak} Hz"
-        );
+        assert!((f_peak - f0).abs() <= 0.3, "peak near {f0} Hz found at {f_peak} Hz");
         // A peak, not a slope: it stands clear of the spectrum on both sides.
         let below = min_in(f0 - 1.5, f0 - 0.7);
         let above = min_in(f0 + 0.7, f0 + 1.5);
@@ -212,13 +204,9 @@ fn same_seed_same_signal_other_seed_other_signal() {
     assert!(a.iter().zip(&b).filter(|(x, y)| x != y).count() > a.len() - 10);
     // reset() starts the same signal again.
     let mut g = Buffet::new(42);
-    let first: Vec<f64> = (0..100)
-        .map(|_| g.step(DEEP_STALL_DEG, 0.0).accel_mps2)
-        .collect();
+    let first: Vec<f64> = (0..100).map(|_| g.step(DEEP_STALL_DEG, 0.0).accel_mps2).collect();
     g.reset();
-    let again: Vec<f64> = (0..100)
-        .map(|_| g.step(DEEP_STALL_DEG, 0.0).accel_mps2)
-        .collect();
+    let again: Vec<f64> = (0..100).map(|_| g.step(DEEP_STALL_DEG, 0.0).accel_mps2).collect();
     assert_eq!(first, again);
 }
 
@@ -230,9 +218,7 @@ fn csv_has_the_contract_columns() {
     let text = std::fs::read_to_string(&path).unwrap();
     let mut lines = text.lines();
     assert_eq!(lines.next(), Some("t_s,az_mps2,scale"));
-    let rows: Vec<Vec<f64>> = lines
-        .map(|l| l.split(',').map(|c| c.parse().unwrap()).collect())
-        .collect();
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|c| c.parse().unwrap()).collect()).collect();
     assert_eq!(rows.len(), 180);
     assert!((rows[1][0] - TICK_DT_S).abs() < 1e-9);
     // Flap 10: alpha_b 17.2, alpha_CLmax 21.0, so 25 deg is past 2 * 21 - 17.2 = 24.8.

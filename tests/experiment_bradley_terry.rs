@@ -1,9 +1,7 @@
 //! The Davidson-Beaver fit recovers known parameters from simulated comparisons, and its
 //! log-likelihood (eq. 7.14) never decreases over the iterations.
 
-use hexcue::experiment::bradley_terry::{
-    analyse, estimate, fit_from, log_likelihood, Iteration, Model, PairCounts, Params,
-};
+use hexcue::experiment::bradley_terry::{analyse, estimate, fit_from, log_likelihood, Iteration, Model, PairCounts, Params};
 use hexcue::experiment::Verdict;
 use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};
@@ -38,13 +36,7 @@ fn simulate(truth: &Params, per_order: usize, seed: u64) -> PairCounts {
 fn assert_monotone(trace: &[f64]) {
     for (k, w) in trace.windows(2).enumerate() {
         let slack = 1e-10 * w[0].abs().max(1.0);
-        assert!(
-            w[1] >= w[0] - slack,
-            "ln L fell at iteration {}: {} -> {}",
-            k + 1,
-            w[0],
-            w[1]
-        );
+        assert!(w[1] >= w[0] - slack, "ln L fell at iteration {}: {} -> {}", k + 1, w[0], w[1]);
     }
 }
 
@@ -70,21 +62,14 @@ fn recovers_merits_order_effect_and_ties() {
         assert!(fit.converged && est.starts_agree, "seed {seed}");
         let p = &fit.params;
         for (got, want) in p.pi.iter().zip(&truth.pi) {
-            assert!(
-                (got - want).abs() < MERIT_TOL,
-                "seed {seed}: pi {got} vs {want}"
-            );
+            assert!((got - want).abs() < MERIT_TOL, "seed {seed}: pi {got} vs {want}");
         }
         assert!(
             (p.gamma / truth.gamma - 1.0).abs() < GAMMA_REL_TOL,
             "seed {seed}: gamma {}",
             p.gamma
         );
-        assert!(
-            (p.nu / truth.nu - 1.0).abs() < NU_REL_TOL,
-            "seed {seed}: nu {}",
-            p.nu
-        );
+        assert!((p.nu / truth.nu - 1.0).abs() < NU_REL_TOL, "seed {seed}: nu {}", p.nu);
         assert_monotone(&fit.trace);
         // The order effect is found; the merits are not equal.
         let a = analyse(&data, seed);

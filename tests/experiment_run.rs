@@ -91,13 +91,7 @@ fn flies_a_whole_plan_blind_and_in_order() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("results.csv");
     let mut control = Recorder::default();
-    let (result, output) = run(
-        &plan,
-        "2",
-        &path,
-        &mut control,
-        &script(&plan, "2", 0, 36, &ANSWERS),
-    );
+    let (result, output) = run(&plan, "2", &path, &mut control, &script(&plan, "2", 0, 36, &ANSWERS));
     let summary = result.unwrap();
     if std::env::var_os("HEXCUE_SHOW_CONSOLE").is_some() {
         eprintln!("{output}");
@@ -165,11 +159,7 @@ fn a_run_stopped_mid_plan_resumes_at_the_next_unanswered_pair() {
     let err = result.unwrap_err();
     assert_eq!(err.exit_code(), 1);
     assert!(err.to_string().contains("before pair 9"), "{err}");
-    assert_eq!(
-        control.calls.last().unwrap(),
-        "park",
-        "parked on the way out"
-    );
+    assert_eq!(control.calls.last().unwrap(), "park", "parked on the way out");
     assert!(!control.engaged);
     let before = std::fs::read_to_string(&path).unwrap();
     assert_eq!(read_results(&path).unwrap().len(), 8);
@@ -181,17 +171,11 @@ fn a_run_stopped_mid_plan_resumes_at_the_next_unanswered_pair() {
     let summary = result.unwrap();
     assert!(summary.complete);
     assert_eq!((summary.recorded_before, summary.recorded_now), (8, 28));
-    assert!(
-        output.contains("8 of 36 pairs already recorded"),
-        "{output}"
-    );
+    assert!(output.contains("8 of 36 pairs already recorded"), "{output}");
     assert!(output.contains("resuming at run 5"), "{output}"); // pair 9 = third pair of block 2
     let p9 = &seq[8];
     let number = plan.scenario(&p9.scenario).unwrap().number;
-    assert_eq!(
-        control.calls[0],
-        format!("tuning {}", p9.pair.first.tuning(number))
-    );
+    assert_eq!(control.calls[0], format!("tuning {}", p9.pair.first.tuning(number)));
 
     let after = std::fs::read_to_string(&path).unwrap();
     assert!(after.starts_with(&before), "earlier verdicts intact");
@@ -244,14 +228,7 @@ fn an_input_error_or_a_quit_loses_nothing() {
     };
     let mut output = Vec::new();
     let mut control = Recorder::default();
-    let err = run_plan(
-        &plan,
-        "1",
-        &path,
-        &mut control,
-        &mut Operator::new(&mut input, &mut output),
-    )
-    .unwrap_err();
+    let err = run_plan(&plan, "1", &path, &mut control, &mut Operator::new(&mut input, &mut output)).unwrap_err();
     assert!(err.to_string().contains("terminal hung up"), "{err}");
     assert_eq!(read_results(&path).unwrap().len(), 3);
     assert!(!control.engaged);
@@ -276,19 +253,9 @@ fn a_motion_failure_parks_and_loses_nothing() {
         fail_engage_at: Some(5), // the first run of pair 3
         ..Recorder::default()
     };
-    let (result, _) = run(
-        &plan,
-        "3",
-        &path,
-        &mut control,
-        &script(&plan, "3", 0, 36, &ANSWERS),
-    );
+    let (result, _) = run(&plan, "3", &path, &mut control, &script(&plan, "3", 0, 36, &ANSWERS));
     assert!(result.unwrap_err().to_string().contains("platform fault"));
-    assert_eq!(
-        control.calls.last().unwrap(),
-        "park",
-        "parked after the failed engage"
-    );
+    assert_eq!(control.calls.last().unwrap(), "park", "parked after the failed engage");
     assert_eq!(read_results(&path).unwrap().len(), 2);
 }
 
@@ -307,12 +274,7 @@ fn malformed_or_foreign_results_are_refused_naming_the_line() {
     let header = "pilot,scenario,first,second,verdict,timestamp\n";
 
     // A bad verdict on line 4.
-    let text = format!(
-        "{header}{}{}{}",
-        row(0, "first"),
-        row(1, "tie"),
-        row(2, "frist")
-    );
+    let text = format!("{header}{}{}{}", row(0, "first"), row(1, "tie"), row(2, "frist"));
     std::fs::write(&path, &text).unwrap();
     let mut control = Recorder::default();
     let (result, _) = run(&plan, "1", &path, &mut control, "\n\n\n1\n");
@@ -322,22 +284,14 @@ fn malformed_or_foreign_results_are_refused_naming_the_line() {
     assert_eq!(e.line, Some(4));
     assert_eq!(e.field.as_deref(), Some("verdict (column 5)"));
     assert!(control.calls.is_empty(), "nothing flown");
-    assert_eq!(
-        std::fs::read_to_string(&path).unwrap(),
-        text,
-        "nothing written"
-    );
+    assert_eq!(std::fs::read_to_string(&path).unwrap(), text, "nothing written");
     let Err(Error::Input(e)) = analyze_file(&path) else {
         panic!("analyze must refuse it too")
     };
     assert_eq!(e.line, Some(4));
 
     // A torn last line (a cell cut short) on line 3.
-    std::fs::write(
-        &path,
-        format!("{header}{}1,{},N", row(0, "first"), seq[1].scenario),
-    )
-    .unwrap();
+    std::fs::write(&path, format!("{header}{}1,{},N", row(0, "first"), seq[1].scenario)).unwrap();
     let (result, _) = run(&plan, "1", &path, &mut Recorder::default(), "");
     let Err(Error::Input(e)) = result else {
         panic!("expected an input error")
@@ -345,11 +299,7 @@ fn malformed_or_foreign_results_are_refused_naming_the_line() {
     assert_eq!(e.line, Some(3), "{e}");
 
     // Rows of this pilot that are not this plan's: line 3 has pair 1 again.
-    std::fs::write(
-        &path,
-        format!("{header}{}{}", row(0, "first"), row(0, "tie")),
-    )
-    .unwrap();
+    std::fs::write(&path, format!("{header}{}{}", row(0, "first"), row(0, "tie"))).unwrap();
     let (result, _) = run(&plan, "1", &path, &mut Recorder::default(), "");
     let Err(Error::Input(e)) = result else {
         panic!("expected an input error")

@@ -37,32 +37,12 @@ const VERDICTS: [(&str, &str); 6] = [
 
 /// Table 7.1 (scores N, F, Omega, C) and Table 7.2 (P1, P2, Po, P of H0).
 const TABLE_7_1_7_2: [(&str, [f64; 4], [f64; 4]); 6] = [
-    (
-        "severe-stall",
-        [8.5, 9.0, 5.5, 7.0],
-        [0.27, 0.43, 0.30, 0.53],
-    ),
-    (
-        "modest-stall",
-        [3.5, 10.0, 7.5, 9.0],
-        [0.27, 0.40, 0.33, 0.06],
-    ),
-    (
-        "large-roll",
-        [6.0, 11.5, 3.0, 9.5],
-        [0.33, 0.43, 0.23, 0.01],
-    ),
-    (
-        "rudder-hard-over",
-        [3.5, 8.0, 10.5, 8.0],
-        [0.30, 0.30, 0.40, 0.04],
-    ),
+    ("severe-stall", [8.5, 9.0, 5.5, 7.0], [0.27, 0.43, 0.30, 0.53]),
+    ("modest-stall", [3.5, 10.0, 7.5, 9.0], [0.27, 0.40, 0.33, 0.06]),
+    ("large-roll", [6.0, 11.5, 3.0, 9.5], [0.33, 0.43, 0.23, 0.01]),
+    ("rudder-hard-over", [3.5, 8.0, 10.5, 8.0], [0.30, 0.30, 0.40, 0.04]),
     ("windshear", [6.5, 10.0, 8.0, 5.5], [0.17, 0.33, 0.50, 0.18]),
-    (
-        "pilot-induced-stall",
-        [7.5, 6.0, 7.5, 9.0],
-        [0.27, 0.40, 0.33, 0.71],
-    ),
+    ("pilot-induced-stall", [7.5, 6.0, 7.5, 9.0], [0.27, 0.40, 0.33, 0.71]),
 ];
 
 /// Table 7.3, model with ties and no order effect: merits (N, F, Omega, C), nu, P(gamma = 1),
@@ -71,21 +51,9 @@ const TABLE_7_3_TIES: [(&str, [f64; 4], f64, f64, f64); 6] = [
     ("severe-stall", [0.0, 0.05, -0.19, -0.11], 0.90, 0.32, 0.53),
     ("modest-stall", [0.0, 0.42, 0.14, 0.28], 1.27, 0.29, 0.04),
     ("large-roll", [0.0, 0.51, -0.06, 0.20], 0.86, 0.16, 0.01),
-    (
-        "rudder-hard-over",
-        [0.0, 0.17, 0.55, 0.17],
-        1.84,
-        0.77,
-        0.02,
-    ),
+    ("rudder-hard-over", [0.0, 0.17, 0.55, 0.17], 1.84, 0.77, 0.02),
     ("windshear", [0.0, 0.46, 0.11, -0.04], 2.40, 0.07, 0.18),
-    (
-        "pilot-induced-stall",
-        [0.0, -0.09, 0.00, 0.14],
-        1.04,
-        0.20,
-        0.71,
-    ),
+    ("pilot-induced-stall", [0.0, -0.09, 0.00, 0.14], 1.04, 0.20, 0.71),
 ];
 
 /// Table 7.3, model with ties and order effect: merits, gamma, nu, P(equal merits).
@@ -108,21 +76,14 @@ fn results_csv(plan: &Plan) -> String {
     for (scenario, verdicts) in VERDICTS {
         let mut v = verdicts.chars();
         for pilot in &plan.pilots {
-            let block = pilot
-                .blocks
-                .iter()
-                .find(|b| b.scenario == scenario)
-                .unwrap();
+            let block = pilot.blocks.iter().find(|b| b.scenario == scenario).unwrap();
             for pair in &block.pairs {
                 let verdict = match v.next().unwrap() {
                     '1' => "first",
                     '2' => "second",
                     _ => "tie",
                 };
-                text.push_str(&format!(
-                    "{},{scenario},{},{},{verdict},\n",
-                    pilot.id, pair.first, pair.second
-                ));
+                text.push_str(&format!("{},{scenario},{},{},{verdict},\n", pilot.id, pair.first, pair.second));
             }
         }
         assert!(v.next().is_none());
@@ -132,8 +93,7 @@ fn results_csv(plan: &Plan) -> String {
 
 /// The constructed results, shipped for trying `experiment analyze`.
 fn shipped() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("config/experiments/thesis-constructed-results.csv")
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("config/experiments/thesis-constructed-results.csv")
 }
 
 fn report() -> Report {
@@ -201,42 +161,24 @@ fn table_7_3_merits_gamma_nu_and_tests_come_out() {
         let bt = &scenario(&r, name).bradley_terry;
         let fit = bt.without_order.as_ref().unwrap();
         assert_eq!(fit.model, Model::Ties);
-        assert!(
-            fit.estimate.fit.converged && fit.estimate.starts_agree,
-            "{name}"
-        );
+        assert!(fit.estimate.fit.converged && fit.estimate.starts_agree, "{name}");
         let m = merits_relative_to_n(fit);
         for c in Condition::ALL {
-            assert_2dp(
-                &format!("{name} merit {c}"),
-                m[c.index()],
-                merits[c.index()],
-            );
+            assert_2dp(&format!("{name} merit {c}"), m[c.index()], merits[c.index()]);
         }
         assert_eq!(fit.params().gamma, 1.0);
         assert_2dp(&format!("{name} nu"), fit.params().nu, nu);
-        assert_2dp(
-            &format!("{name} P(gamma = 1)"),
-            bt.p_order.unwrap(),
-            p_order,
-        );
+        assert_2dp(&format!("{name} P(gamma = 1)"), bt.p_order.unwrap(), p_order);
         assert_2dp(&format!("{name} P(equal)"), fit.p_equal.unwrap(), p_equal);
         assert!((fit.params().pi.iter().sum::<f64>() - 1.0).abs() < 1e-12);
     }
     for (name, merits, gamma, nu, p_equal) in TABLE_7_3_ORDER {
         let bt = &scenario(&r, name).bradley_terry;
         let fit = bt.with_order.as_ref().unwrap();
-        assert!(
-            fit.estimate.fit.converged && fit.estimate.starts_agree,
-            "{name}"
-        );
+        assert!(fit.estimate.fit.converged && fit.estimate.starts_agree, "{name}");
         let m = merits_relative_to_n(fit);
         for c in Condition::ALL {
-            assert_2dp(
-                &format!("{name} merit {c}"),
-                m[c.index()],
-                merits[c.index()],
-            );
+            assert_2dp(&format!("{name} merit {c}"), m[c.index()], merits[c.index()]);
         }
         assert_2dp(&format!("{name} gamma"), fit.params().gamma, gamma);
         assert_2dp(&format!("{name} nu"), fit.params().nu, nu);
@@ -246,19 +188,10 @@ fn table_7_3_merits_gamma_nu_and_tests_come_out() {
     // the others are reported without it unless their fit without it is poor.
     let wind = &scenario(&r, "windshear").bradley_terry;
     assert_eq!(wind.chosen().unwrap().model, Model::TiesAndOrder);
-    for name in [
-        "severe-stall",
-        "modest-stall",
-        "rudder-hard-over",
-        "pilot-induced-stall",
-    ] {
+    for name in ["severe-stall", "modest-stall", "rudder-hard-over", "pilot-induced-stall"] {
         let bt = &scenario(&r, name).bradley_terry;
         let poor = bt.without_order.as_ref().unwrap().quality.p_value.unwrap() < 0.10;
-        let expected = if poor {
-            Model::TiesAndOrder
-        } else {
-            Model::Ties
-        };
+        let expected = if poor { Model::TiesAndOrder } else { Model::Ties };
         assert_eq!(bt.chosen().unwrap().model, expected, "{name}");
     }
 }
@@ -270,12 +203,7 @@ fn renders_text_and_json() {
     if std::env::var_os("HEXCUE_SHOW_REPORT").is_some() {
         eprintln!("{text}");
     }
-    for needle in [
-        "Large Roll",
-        "Rudder Hard-over",
-        "F > Omega at 5%",
-        "Omega > N at 5%",
-    ] {
+    for needle in ["Large Roll", "Rudder Hard-over", "F > Omega at 5%", "Omega > N at 5%"] {
         assert!(text.contains(needle), "{needle} missing from\n{text}");
     }
     assert!(text.contains("F > N at 10%"), "{text}");
@@ -284,11 +212,7 @@ fn renders_text_and_json() {
         eprintln!("{json_text}");
     }
     let json: serde_json::Value = serde_json::from_str(&json_text).unwrap();
-    assert_eq!(
-        json.as_object().unwrap().len(),
-        1,
-        "only \"scenarios\" at the top"
-    );
+    assert_eq!(json.as_object().unwrap().len(), 1, "only \"scenarios\" at the top");
     let roll = &json["scenarios"]["large-roll"];
     assert_eq!(roll["scores"]["F"], 11.5);
     assert_eq!(roll["scores"]["Omega"], 3.0);

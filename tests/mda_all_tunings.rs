@@ -118,11 +118,12 @@ fn every_required_tuning_is_shipped() {
 #[test]
 fn every_tuning_replays_every_input_finitely() {
     let cfg = common::config();
+    let geometry = common::geometry();
     let inputs = inputs();
     for name in common::shipped_tunings() {
         let t = common::tuning(&name, &[]);
         for (scenario, poisoned) in &inputs {
-            let run = replay::run(&t, &cfg, scenario, false);
+            let run = replay::run(&t, &cfg, &geometry, scenario, false);
             for r in &run.records {
                 assert!(
                     r.pose.is_finite() && r.f_sim.iter().all(|v| v.is_finite()) && r.w_sim.iter().all(|v| v.is_finite()),

@@ -39,46 +39,17 @@ fn report_has_the_contract_shape() {
     };
     assert_eq!(
         keys(&r),
-        [
-            "base_joints_m",
-            "leg",
-            "platform_joints_m",
-            "single_dof",
-            "single_dof_speed"
-        ]
+        ["base_joints_m", "leg", "platform_joints_m", "single_dof", "single_dof_speed"]
     );
     assert_eq!(
         keys(&r["single_dof"]),
-        [
-            "heave_m",
-            "pitch_deg",
-            "roll_deg",
-            "surge_m",
-            "sway_m",
-            "yaw_deg"
-        ]
+        ["heave_m", "pitch_deg", "roll_deg", "surge_m", "sway_m", "yaw_deg"]
     );
     assert_eq!(
         keys(&r["single_dof_speed"]),
-        [
-            "heave_mps",
-            "pitch_deg_s",
-            "roll_deg_s",
-            "surge_mps",
-            "sway_mps",
-            "yaw_deg_s"
-        ]
+        ["heave_mps", "pitch_deg_s", "roll_deg_s", "surge_mps", "sway_mps", "yaw_deg_s"]
     );
-    assert_eq!(
-        keys(&r["leg"]),
-        [
-            "max_accel_mps2",
-            "max_m",
-            "max_speed_mps",
-            "min_m",
-            "neutral_m"
-        ]
-    );
+    assert_eq!(keys(&r["leg"]), ["max_accel_mps2", "max_m", "max_speed_mps", "min_m", "neutral_m"]);
     for j in ["base_joints_m", "platform_joints_m"] {
         let rows = r[j].as_array().unwrap();
         assert_eq!(rows.len(), 6);
@@ -103,13 +74,8 @@ fn single_dof_speed_is_the_jacobian_bound() {
         a[axis] = c.speed[axis] * h;
         let l1 = leg_lengths(&g, &Pose::from_array(a));
         let l0 = g.neutral_lengths_m();
-        let fastest = (0..6)
-            .map(|i| ((l1[i] - l0[i]) / h).abs())
-            .fold(0.0, f64::max);
-        assert!(
-            (fastest / g.max_speed_mps - 1.0).abs() < 1e-5,
-            "axis {axis}: {fastest}"
-        );
+        let fastest = (0..6).map(|i| ((l1[i] - l0[i]) / h).abs()).fold(0.0, f64::max);
+        assert!((fastest / g.max_speed_mps - 1.0).abs() < 1e-5, "axis {axis}: {fastest}");
     }
 }
 
@@ -182,11 +148,7 @@ fn mirror_image_poses_give_mirror_image_lengths() {
 #[test]
 fn the_fit_reproduces_the_shipped_config() {
     let fit = fit_geometry(&FitOptions::default());
-    assert!(
-        fit.worst_excursion_error() < 0.02,
-        "{:?}",
-        fit.excursion_error
-    );
+    assert!(fit.worst_excursion_error() < 0.02, "{:?}", fit.excursion_error);
     let g = shipped();
     let regenerated = Geometry::parse("fit", &fit.toml()).unwrap();
     for i in 0..6 {
@@ -194,13 +156,7 @@ fn the_fit_reproduces_the_shipped_config() {
         assert!((g.platform_joints_m[i] - regenerated.platform_joints_m[i]).norm() < 1e-9);
     }
     assert_eq!(
-        (
-            g.leg_min_m,
-            g.leg_max_m,
-            g.margin_m,
-            g.max_speed_mps,
-            g.max_accel_mps2
-        ),
+        (g.leg_min_m, g.leg_max_m, g.margin_m, g.max_speed_mps, g.max_accel_mps2),
         (
             regenerated.leg_min_m,
             regenerated.leg_max_m,
@@ -232,20 +188,12 @@ fn loader_names_file_line_and_key() {
     let unknown = GOOD.replace("max_accel_mps2 =", "bogus = 1\nmax_accel_mps2 =");
     assert_eq!(
         refusal(&unknown),
-        format!(
-            "g.toml:{}: leg.bogus: unknown key",
-            line_of(&unknown, "bogus")
-        )
+        format!("g.toml:{}: leg.bogus: unknown key", line_of(&unknown, "bogus"))
     );
-    let swapped = GOOD
-        .replace("min_m = ", "min_m = 9")
-        .replace("max_m = ", "max_m = 1");
+    let swapped = GOOD.replace("min_m = ", "min_m = 9").replace("max_m = ", "max_m = 1");
     let e = refusal(&swapped);
     assert!(
-        e.starts_with(&format!(
-            "g.toml:{}: leg.max_m:",
-            line_of(&swapped, "max_m =")
-        )),
+        e.starts_with(&format!("g.toml:{}: leg.max_m:", line_of(&swapped, "max_m ="))),
         "{e}"
     );
     let missing = GOOD.replace("max_speed_mps", "# max_speed_mps");
@@ -273,11 +221,7 @@ fn loader_names_file_line_and_key() {
         .map(|b| format!("[{}, {}, 0.0], ", b.x, b.y))
         .collect();
     let vertical = format!("{}platform_joints_m = [{rows}]\n", &GOOD[..pstart]);
-    assert!(
-        refusal(&vertical).contains("singular"),
-        "{}",
-        refusal(&vertical)
-    );
+    assert!(refusal(&vertical).contains("singular"), "{}", refusal(&vertical));
     // Base joints above the platform: z is down.
     let upside_down = GOOD.replace(&z, &format!("-{z}"));
     assert!(refusal(&upside_down).contains("positive z"));

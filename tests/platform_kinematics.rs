@@ -3,9 +3,7 @@
 use std::path::Path;
 
 use hexcue::frames::Pose;
-use hexcue::platform::kinematics::{
-    forward_kinematics, jacobian, leg_lengths, leg_speeds, leg_speeds_from_lengths,
-};
+use hexcue::platform::kinematics::{forward_kinematics, jacobian, leg_lengths, leg_speeds, leg_speeds_from_lengths};
 use hexcue::platform::{FkError, Geometry};
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64;
@@ -71,16 +69,10 @@ fn forward_refuses_what_has_no_solution() {
     let g = shipped();
     // The base and platform circles are 0.58 m apart at least: no pose has 10 cm legs.
     let e = forward_kinematics(&g, &[0.1; 6], &Pose::NEUTRAL).unwrap_err();
-    assert!(
-        matches!(e, FkError::NotConverged { .. } | FkError::Singular { .. }),
-        "{e:?}"
-    );
+    assert!(matches!(e, FkError::NotConverged { .. } | FkError::Singular { .. }), "{e:?}");
     let mut l = g.neutral_lengths_m();
     l[3] = f64::NAN;
-    assert_eq!(
-        forward_kinematics(&g, &l, &Pose::NEUTRAL).unwrap_err(),
-        FkError::NonFinite
-    );
+    assert_eq!(forward_kinematics(&g, &l, &Pose::NEUTRAL).unwrap_err(), FkError::NonFinite);
 }
 
 #[test]
@@ -92,16 +84,10 @@ fn leg_speeds_agree_with_finite_differences() {
         let h = 1e-6;
         let ahead = Pose::from_array(std::array::from_fn(|k| p.to_array()[k] + h * rate[k]));
         let behind = Pose::from_array(std::array::from_fn(|k| p.to_array()[k] - h * rate[k]));
-        let fd =
-            leg_speeds_from_lengths(&leg_lengths(&g, &behind), &leg_lengths(&g, &ahead), 2.0 * h);
+        let fd = leg_speeds_from_lengths(&leg_lengths(&g, &behind), &leg_lengths(&g, &ahead), 2.0 * h);
         let analytic = leg_speeds(&g, &p, &Pose::from_array(rate));
         for i in 0..6 {
-            assert!(
-                (fd[i] - analytic[i]).abs() < 1e-7,
-                "{} vs {}",
-                fd[i],
-                analytic[i]
-            );
+            assert!((fd[i] - analytic[i]).abs() < 1e-7, "{} vs {}", fd[i], analytic[i]);
         }
     }
     // The Jacobian at neutral has the translation columns of unit leg vectors.

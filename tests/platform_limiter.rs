@@ -46,10 +46,7 @@ impl Checker {
                 return Err(format!("leg {i}: speed {v}"));
             }
             if (v - out.speed_mps[i]).abs() > 1e-9 {
-                return Err(format!(
-                    "leg {i}: reported speed {} vs {v}",
-                    out.speed_mps[i]
-                ));
+                return Err(format!("leg {i}: reported speed {} vs {v}", out.speed_mps[i]));
             }
             let a = (v - self.speed[i]) / DT;
             if a.abs() > self.g.max_accel_mps2 * (1.0 + 1e-9) + 1e-6 {
@@ -109,9 +106,7 @@ fn expand(segments: &[Segment]) -> Vec<Pose> {
             Segment::Drift(a, b, n) => {
                 for k in 0..*n {
                     let t = k as f64 / *n as f64;
-                    out.push(Pose::from_array(std::array::from_fn(|i| {
-                        a[i] + t * (b[i] - a[i])
-                    })));
+                    out.push(Pose::from_array(std::array::from_fn(|i| a[i] + t * (b[i] - a[i]))));
                 }
             }
         }
@@ -177,14 +172,7 @@ proptest! {
 fn gentle(t: f64) -> Pose {
     let w = 2.0 * std::f64::consts::PI * 0.3;
     let c = 1.0 - (w * t).cos();
-    Pose::new(
-        0.05 * c,
-        -0.04 * c,
-        0.03 * c,
-        2.0 * DEG * c,
-        -1.5 * DEG * c,
-        2.5 * DEG * c,
-    )
+    Pose::new(0.05 * c, -0.04 * c, 0.03 * c, 2.0 * DEG * c, -1.5 * DEG * c, 2.5 * DEG * c)
 }
 
 #[test]
@@ -248,11 +236,7 @@ fn a_command_beyond_max_is_flagged_and_pulled_back_along_its_line() {
         assert!(start[i] != target[i]);
     }
     // Settled on a held command beyond max: still flagged above max, still clamped.
-    assert!(out
-        .leg_flags
-        .iter()
-        .zip(command)
-        .all(|(f, c)| c <= hi || f & 18 == 18));
+    assert!(out.leg_flags.iter().zip(command).all(|(f, c)| c <= hi || f & 18 == 18));
 }
 
 #[test]
@@ -285,9 +269,7 @@ fn a_non_finite_command_holds_and_brakes() {
     let mut checker = Checker::new(g, &limiter);
     // Stop a quarter period in, at full speed.
     for k in 0..50 {
-        checker
-            .check(&limiter.apply(&gentle(k as f64 * DT * 3.0)))
-            .unwrap();
+        checker.check(&limiter.apply(&gentle(k as f64 * DT * 3.0))).unwrap();
     }
     let last = limiter.apply(&gentle(50.0 * DT * 3.0));
     checker.check(&last).unwrap();
@@ -329,11 +311,7 @@ fn speed_and_acceleration_flags() {
     // 1 mm in one tick from rest: 0.18 m/s, but 32 m/s^2.
     let out = limiter.apply(&Pose::new(0.0, 0.0, -0.0012, 0.0, 0.0, 0.0));
     for f in out.leg_flags {
-        assert_eq!(
-            f & (LegFlags::SPEED | LegFlags::ACCEL),
-            LegFlags::ACCEL,
-            "{f}"
-        );
+        assert_eq!(f & (LegFlags::SPEED | LegFlags::ACCEL), LegFlags::ACCEL, "{f}");
     }
 }
 

@@ -35,9 +35,7 @@ const SYNTHETIC: [&str; 9] = [
     "sweep-pitch",
     "sweep-yaw",
 ];
-const REQUIRED: [&str; 7] = [
-    "t_s", "fx_mps2", "fy_mps2", "fz_mps2", "p_radps", "q_radps", "r_radps",
-];
+const REQUIRED: [&str; 7] = ["t_s", "fx_mps2", "fy_mps2", "fz_mps2", "p_radps", "q_radps", "r_radps"];
 const ATTITUDE: [&str; 3] = ["phi_deg", "theta_deg", "psi_deg"];
 
 /// Ko (2012), Table B.5: flap setting (deg) -> alpha_CLmax (deg).
@@ -70,39 +68,18 @@ struct Flight {
 
 impl Flight {
     fn load(name: &str) -> Flight {
-        let path: PathBuf = [
-            env!("CARGO_MANIFEST_DIR"),
-            "scenarios",
-            &format!("{name}.csv"),
-        ]
-        .iter()
-        .collect();
-        let mut rdr =
-            csv::Reader::from_path(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        let header: Vec<String> = rdr
-            .headers()
-            .unwrap()
-            .iter()
-            .map(|s| s.trim().to_string())
-            .collect();
+        let path: PathBuf = [env!("CARGO_MANIFEST_DIR"), "scenarios", &format!("{name}.csv")].iter().collect();
+        let mut rdr = csv::Reader::from_path(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let header: Vec<String> = rdr.headers().unwrap().iter().map(|s| s.trim().to_string()).collect();
         let mut data: Vec<Vec<f64>> = vec![Vec::new(); header.len()];
         for (i, rec) in rdr.records().enumerate() {
             let rec = rec.unwrap_or_else(|e| panic!("{name}: row {}: {e}", i + 2));
-            assert_eq!(
-                rec.len(),
-                header.len(),
-                "{name}: row {} has {} cells",
-                i + 2,
-                rec.len()
-            );
+            assert_eq!(rec.len(), header.len(), "{name}: row {} has {} cells", i + 2, rec.len());
             for (j, cell) in rec.iter().enumerate() {
-                let v: f64 = cell.trim().parse().unwrap_or_else(|_| {
-                    panic!(
-                        "{name}: line {} column {}: {cell:?} is not a number",
-                        i + 2,
-                        header[j]
-                    )
-                });
+                let v: f64 = cell
+                    .trim()
+                    .parse()
+                    .unwrap_or_else(|_| panic!("{name}: line {} column {}: {cell:?} is not a number", i + 2, header[j]));
                 data[j].push(v);
             }
         }
@@ -115,9 +92,7 @@ impl Flight {
     }
 
     fn col(&self, c: &str) -> &[f64] {
-        self.cols
-            .get(c)
-            .unwrap_or_else(|| panic!("{}: no column {c}", self.name))
+        self.cols.get(c).unwrap_or_else(|| panic!("{}: no column {c}", self.name))
     }
 
     fn len(&self) -> usize {
@@ -130,19 +105,11 @@ impl Flight {
     }
 
     fn f(&self, i: usize) -> [f64; 3] {
-        [
-            self.col("fx_mps2")[i],
-            self.col("fy_mps2")[i],
-            self.col("fz_mps2")[i],
-        ]
+        [self.col("fx_mps2")[i], self.col("fy_mps2")[i], self.col("fz_mps2")[i]]
     }
 
     fn w(&self, i: usize) -> [f64; 3] {
-        [
-            self.col("p_radps")[i],
-            self.col("q_radps")[i],
-            self.col("r_radps")[i],
-        ]
+        [self.col("p_radps")[i], self.col("q_radps")[i], self.col("r_radps")[i]]
     }
 
     fn att_rad(&self, i: usize) -> [f64; 3] {
@@ -160,10 +127,7 @@ impl Flight {
 
     /// Index of the first row at or after time t.
     fn at(&self, t: f64) -> usize {
-        self.col("t_s")
-            .iter()
-            .position(|&x| x >= t - 1e-9)
-            .unwrap_or(self.len())
+        self.col("t_s").iter().position(|&x| x >= t - 1e-9).unwrap_or(self.len())
     }
 }
 
@@ -195,11 +159,7 @@ fn euler_rates(a: [f64; 3], w: [f64; 3]) -> [f64; 3] {
     let (phi, theta) = (a[0], a[1]);
     let [p, q, r] = w;
     let s = q * phi.sin() + r * phi.cos();
-    [
-        p + s * theta.tan(),
-        q * phi.cos() - r * phi.sin(),
-        s / theta.cos(),
-    ]
+    [p + s * theta.tan(), q * phi.cos() - r * phi.sin(), s / theta.cos()]
 }
 
 /// Integrate the rates from the first attitude (Heun); the largest error against the
@@ -229,11 +189,7 @@ fn attitude_error(fl: &Flight) -> ([f64; 3], usize) {
 
 /// Specific force of unaccelerated flight at attitude (phi, theta): gravity seen from the body.
 fn gravity_body(phi: f64, theta: f64) -> [f64; 3] {
-    [
-        G * theta.sin(),
-        -G * phi.sin() * theta.cos(),
-        -G * phi.cos() * theta.cos(),
-    ]
+    [G * theta.sin(), -G * phi.sin() * theta.cos(), -G * phi.cos() * theta.cos()]
 }
 
 /// Stretches (first row, end row exclusive) of at least `min_s` seconds where the flight is
@@ -298,15 +254,8 @@ fn all_names() -> impl Iterator<Item = &'static str> {
 fn every_file_follows_the_contract_at_180_hz() {
     for name in all_names() {
         let fl = flight(name);
-        for c in REQUIRED
-            .iter()
-            .chain(ATTITUDE.iter())
-            .chain(["alpha_deg", "flap_deg"].iter())
-        {
-            assert!(
-                fl.header.iter().any(|h| h == c),
-                "{name}: missing column {c}"
-            );
+        for c in REQUIRED.iter().chain(ATTITUDE.iter()).chain(["alpha_deg", "flap_deg"].iter()) {
+            assert!(fl.header.iter().any(|h| h == c), "{name}: missing column {c}");
         }
         let t = fl.col("t_s");
         assert!(t.len() > 1000, "{name}: only {} rows", t.len());
@@ -314,23 +263,12 @@ fn every_file_follows_the_contract_at_180_hz() {
         for k in 1..t.len() {
             let dt = t[k] - t[k - 1];
             assert!(dt > 0.0, "{name}: t_s not increasing at line {}", k + 2);
-            assert!(
-                (dt - DT).abs() < 2e-6,
-                "{name}: step {dt} s at line {}, not 1/180 s",
-                k + 2
-            );
+            assert!((dt - DT).abs() < 2e-6, "{name}: step {dt} s at line {}, not 1/180 s", k + 2);
             // no drift: row k is at k/180 s
-            assert!(
-                (t[k] - k as f64 * DT).abs() < 1e-6,
-                "{name}: t_s drifts at line {}",
-                k + 2
-            );
+            assert!((t[k] - k as f64 * DT).abs() < 1e-6, "{name}: t_s drifts at line {}", k + 2);
         }
         for (c, v) in &fl.cols {
-            assert!(
-                v.iter().all(|x| x.is_finite()),
-                "{name}: non-finite value in {c}"
-            );
+            assert!(v.iter().all(|x| x.is_finite()), "{name}: non-finite value in {c}");
         }
         assert!(
             fl.col("psi_deg").iter().all(|&p| (0.0..360.0).contains(&p)),
@@ -345,10 +283,7 @@ fn upsets_last_60_to_120_s_and_record_sideslip() {
         let fl = flight(name);
         let d = fl.duration();
         assert!((60.0..=120.0).contains(&d), "{name}: {d} s long");
-        assert!(
-            fl.header.iter().any(|h| h == "beta_deg"),
-            "{name}: no beta_deg"
-        );
+        assert!(fl.header.iter().any(|h| h == "beta_deg"), "{name}: no beta_deg");
     }
 }
 
@@ -387,10 +322,7 @@ fn integration_check_catches_a_wrong_rate() {
         header: fl.header.clone(),
     };
     let (err, _) = attitude_error(&bad);
-    assert!(
-        err[0] > 10.0,
-        "a sign-flipped roll rate went unnoticed: {err:?}"
-    );
+    assert!(err[0] > 10.0, "a sign-flipped roll rate went unnoticed: {err:?}");
 }
 
 #[test]
@@ -406,10 +338,7 @@ fn steady_flight_reads_gravity_in_body_axes() {
         let (a, b) = stretches[0];
         assert!(a == 0, "{name}: does not start steady");
         if UPSETS.contains(&name) {
-            assert!(
-                b >= fl.at(3.0),
-                "{name}: does not start with 3 s of trimmed flight"
-            );
+            assert!(b >= fl.at(3.0), "{name}: does not start with 3 s of trimmed flight");
         }
         let checked = &stretches[..1];
         for &(a, b) in checked {
@@ -450,15 +379,8 @@ fn level_flight_reads_minus_g_on_z() {
     // The sign convention itself: the trimmed start of every upset reads about (0, 0, -9.8).
     for name in UPSETS {
         let f = flight(name).f(0);
-        assert!(
-            f[2] < -9.7 && f[2] > -9.85,
-            "{name}: fz = {} at t = 0",
-            f[2]
-        );
-        assert!(
-            f[0].abs() < 1.0 && f[1].abs() < 0.05,
-            "{name}: f = {f:?} at t = 0"
-        );
+        assert!(f[2] < -9.7 && f[2] > -9.85, "{name}: fz = {} at t = 0", f[2]);
+        assert!(f[0].abs() < 1.0 && f[1].abs() < 0.05, "{name}: f = {f:?} at t = 0");
     }
 }
 
@@ -468,9 +390,7 @@ fn level_flight_reads_minus_g_on_z() {
 
 fn stalled_rows(fl: &Flight) -> usize {
     let (a, fl_deg) = (fl.col("alpha_deg"), fl.col("flap_deg"));
-    (0..fl.len())
-        .filter(|&i| a[i] > alpha_clmax(fl_deg[i]))
-        .count()
+    (0..fl.len()).filter(|&i| a[i] > alpha_clmax(fl_deg[i])).count()
 }
 
 #[test]
@@ -478,10 +398,7 @@ fn s1_severe_stall_pitches_past_35_deg_and_stalls() {
     let fl = flight("s1-severe-stall");
     let th = max_of(fl.col("theta_deg"));
     assert!(th > 35.0, "peak pitch {th} deg");
-    assert!(
-        th < 60.0,
-        "peak pitch {th} deg: the thesis has about 45 deg at initial recovery"
-    );
+    assert!(th < 60.0, "peak pitch {th} deg: the thesis has about 45 deg at initial recovery");
     let n = stalled_rows(fl);
     assert!(
         n > 0,
@@ -489,10 +406,7 @@ fn s1_severe_stall_pitches_past_35_deg_and_stalls() {
         max_of(fl.col("alpha_deg"))
     );
     // the approach configuration: flaps out
-    assert!(
-        fl.col("flap_deg").iter().all(|&f| f >= 25.0),
-        "not in the approach configuration"
-    );
+    assert!(fl.col("flap_deg").iter().all(|&f| f >= 25.0), "not in the approach configuration");
 }
 
 #[test]
@@ -500,20 +414,13 @@ fn s2_modest_stall_peaks_between_15_and_30_deg() {
     let fl = flight("s2-modest-stall");
     let th = max_of(fl.col("theta_deg"));
     assert!(th > 15.0 && th < 30.0, "peak pitch {th} deg");
-    assert!(
-        fl.col("flap_deg").iter().all(|&f| f >= 25.0),
-        "not in the approach configuration"
-    );
+    assert!(fl.col("flap_deg").iter().all(|&f| f >= 25.0), "not in the approach configuration");
 }
 
 #[test]
 fn s3_large_roll_banks_beyond_60_deg() {
     let fl = flight("s3-large-roll");
-    let bank = fl
-        .col("phi_deg")
-        .iter()
-        .map(|&p| wrap180(p).abs())
-        .fold(0.0, f64::max);
+    let bank = fl.col("phi_deg").iter().map(|&p| wrap180(p).abs()).fold(0.0, f64::max);
     assert!(bank > 60.0, "peak bank {bank} deg");
 }
 
@@ -524,16 +431,11 @@ fn s4_rudder_hardover_sustains_sideslip_and_bank() {
     let bank = phi.iter().map(|&p| wrap180(p).abs()).fold(0.0, f64::max);
     assert!(bank > 30.0, "peak bank {bank} deg");
     // sideslip over 5 deg with a bank over 10 deg, felt as a side force, for 30 s on end
-    let run = longest_run(fl, |i| {
-        beta[i].abs() > 5.0 && wrap180(phi[i]).abs() > 10.0 && fy[i].abs() > 0.5
-    });
+    let run = longest_run(fl, |i| beta[i].abs() > 5.0 && wrap180(phi[i]).abs() > 10.0 && fy[i].abs() > 0.5);
     assert!(run > 30.0, "sideslip and bank sustained for only {run} s");
     // and still there at the end: the rudder stays jammed
     let last = fl.len() - 1;
-    assert!(
-        beta[last].abs() > 5.0 && wrap180(phi[last]).abs() > 5.0,
-        "gone by the end"
-    );
+    assert!(beta[last].abs() > 5.0 && wrap180(phi[last]).abs() > 5.0, "gone by the end");
 }
 
 #[test]
@@ -543,20 +445,10 @@ fn s5_windshear_updraft_then_downdraft_in_vertical_specific_force() {
     // trimmed start at 1 g
     assert!((nz[0] - 1.0).abs() < 0.02, "nz {} at the start", nz[0]);
     // the first departure from 1 g is upward (the updraft raises the load factor) ...
-    let up = nz
-        .iter()
-        .position(|&n| n > 1.08)
-        .expect("no updraft: nz never above 1.08");
-    assert!(
-        nz[..up].iter().all(|&n| n > 0.92),
-        "the load factor dropped before the updraft"
-    );
+    let up = nz.iter().position(|&n| n > 1.08).expect("no updraft: nz never above 1.08");
+    assert!(nz[..up].iter().all(|&n| n > 0.92), "the load factor dropped before the updraft");
     // ... then, within 20 s, the downdraft drops it below 0.9
-    let down = nz[up..]
-        .iter()
-        .position(|&n| n < 0.9)
-        .map(|k| k + up)
-        .expect("no downdraft");
+    let down = nz[up..].iter().position(|&n| n < 0.9).map(|k| k + up).expect("no downdraft");
     let gap = (down - up) as f64 / RATE_HZ;
     assert!(gap < 20.0, "downdraft {gap} s after the updraft");
     // fz itself: more negative than -1.08 g in the updraft, less than -0.9 g in the downdraft
@@ -573,11 +465,7 @@ fn s6_pilot_induced_stall_passes_the_stall_angle_of_attack() {
         max_of(fl.col("alpha_deg"))
     );
     // more than a touch: past it for at least 2 s in all
-    assert!(
-        n as f64 / RATE_HZ > 2.0,
-        "past the stall for only {} s",
-        n as f64 / RATE_HZ
-    );
+    assert!(n as f64 / RATE_HZ > 2.0, "past the stall for only {} s", n as f64 / RATE_HZ);
 }
 
 #[test]
@@ -586,17 +474,10 @@ fn upsets_end_recovered() {
         let fl = flight(name);
         let from = fl.at(fl.duration() - 5.0);
         let nz = fl.nz();
-        let max_bank = if name == "s4-rudder-hardover" {
-            30.0
-        } else {
-            10.0
-        };
+        let max_bank = if name == "s4-rudder-hardover" { 30.0 } else { 10.0 };
         for (i, &nz_i) in nz.iter().enumerate().skip(from) {
             let (a, f) = (fl.col("alpha_deg")[i], fl.col("flap_deg")[i]);
-            assert!(
-                a < alpha_clmax(f),
-                "{name}: still stalled at the end (alpha {a})"
-            );
+            assert!(a < alpha_clmax(f), "{name}: still stalled at the end (alpha {a})");
             assert!(
                 fl.col("theta_deg")[i].abs() < 15.0,
                 "{name}: pitch {} at the end",
@@ -607,15 +488,8 @@ fn upsets_end_recovered() {
                 "{name}: bank {} at the end",
                 fl.col("phi_deg")[i]
             );
-            assert!(
-                (0.8..1.25).contains(&nz_i),
-                "{name}: load factor {} at the end",
-                nz_i
-            );
-            assert!(
-                fl.col("q_radps")[i].abs() < 3f64.to_radians(),
-                "{name}: pitching at the end"
-            );
+            assert!((0.8..1.25).contains(&nz_i), "{name}: load factor {} at the end", nz_i);
+            assert!(fl.col("q_radps")[i].abs() < 3f64.to_radians(), "{name}: pitching at the end");
         }
     }
 }
@@ -629,33 +503,15 @@ fn surge_step_holds_10_mps2() {
     let fl = flight("surge-step");
     assert!(fl.duration() >= 20.0 - 1e-9, "{} s long", fl.duration());
     let t0 = 1.0;
-    let (t, fx, fy, fz) = (
-        fl.col("t_s"),
-        fl.col("fx_mps2"),
-        fl.col("fy_mps2"),
-        fl.col("fz_mps2"),
-    );
+    let (t, fx, fy, fz) = (fl.col("t_s"), fl.col("fx_mps2"), fl.col("fy_mps2"), fl.col("fz_mps2"));
     let mut after = 0;
     for i in 0..fl.len() {
         let want = if t[i] >= t0 - 1e-9 { 10.0 } else { 0.0 };
-        assert!(
-            (fx[i] - want).abs() < 1e-9,
-            "fx = {} at t = {}",
-            fx[i],
-            t[i]
-        );
-        assert!(
-            fy[i] == 0.0 && (fz[i] + G).abs() < 1e-9,
-            "not level at t = {}",
-            t[i]
-        );
+        assert!((fx[i] - want).abs() < 1e-9, "fx = {} at t = {}", fx[i], t[i]);
+        assert!(fy[i] == 0.0 && (fz[i] + G).abs() < 1e-9, "not level at t = {}", t[i]);
         after += (t[i] >= t0 - 1e-9) as usize;
     }
-    assert!(
-        after as f64 / RATE_HZ >= 19.0,
-        "the step lasts {} s",
-        after as f64 / RATE_HZ
-    );
+    assert!(after as f64 / RATE_HZ >= 19.0, "the step lasts {} s", after as f64 / RATE_HZ);
     for c in ["p_radps", "q_radps", "r_radps"] {
         assert!(fl.col(c).iter().all(|&w| w == 0.0), "{c} not 0");
     }
@@ -664,15 +520,8 @@ fn surge_step_holds_10_mps2() {
 #[test]
 fn coordinated_turn_has_no_lateral_specific_force() {
     let fl = flight("coordinated-turn");
-    let (phi, fx, fy, fz) = (
-        fl.col("phi_deg"),
-        fl.col("fx_mps2"),
-        fl.col("fy_mps2"),
-        fl.col("fz_mps2"),
-    );
-    let banked: Vec<usize> = (0..fl.len())
-        .filter(|&i| (phi[i] - 30.0).abs() < 0.5)
-        .collect();
+    let (phi, fx, fy, fz) = (fl.col("phi_deg"), fl.col("fx_mps2"), fl.col("fy_mps2"), fl.col("fz_mps2"));
+    let banked: Vec<usize> = (0..fl.len()).filter(|&i| (phi[i] - 30.0).abs() < 0.5).collect();
     assert!(
         banked.len() as f64 / RATE_HZ > 20.0,
         "banked 30 deg for {} s",
@@ -681,29 +530,12 @@ fn coordinated_turn_has_no_lateral_specific_force() {
     let mut psi_dot = Vec::new();
     for &i in &banked {
         let ph = phi[i].to_radians();
-        assert!(
-            fy[i].abs() < 0.05,
-            "fy = {} at t = {}",
-            fy[i],
-            fl.col("t_s")[i]
-        );
-        assert!(
-            fx[i].abs() < 0.05,
-            "fx = {} at t = {}",
-            fx[i],
-            fl.col("t_s")[i]
-        );
-        assert!(
-            (fz[i] + G / ph.cos()).abs() < 0.02,
-            "fz = {} at 30 deg of bank",
-            fz[i]
-        );
+        assert!(fy[i].abs() < 0.05, "fy = {} at t = {}", fy[i], fl.col("t_s")[i]);
+        assert!(fx[i].abs() < 0.05, "fx = {} at t = {}", fx[i], fl.col("t_s")[i]);
+        assert!((fz[i] + G / ph.cos()).abs() < 0.02, "fz = {} at 30 deg of bank", fz[i]);
         let [_, q, r] = fl.w(i);
         // level turn: theta' = q cos(phi) - r sin(phi) = 0
-        assert!(
-            (q * ph.cos() - r * ph.sin()).abs() < 1e-4,
-            "pitching in the turn"
-        );
+        assert!((q * ph.cos() - r * ph.sin()).abs() < 1e-4, "pitching in the turn");
         psi_dot.push(q * ph.sin() + r * ph.cos());
     }
     // a steady turn at a plausible airspeed: V = g tan(phi) / psi'
@@ -729,15 +561,8 @@ fn roll_doublet_goes_to_20_deg_and_back() {
     let phi = fl.col("phi_deg");
     let peak = max_of(phi);
     assert!((peak - 20.0).abs() < 0.1, "peak bank {peak}");
-    assert!(
-        phi[fl.len() - 1].abs() < 0.1,
-        "ends at {} deg",
-        phi[fl.len() - 1]
-    );
-    assert!(
-        max_of(fl.col("p_radps")) > 0.1
-            && fl.col("p_radps").iter().cloned().fold(0.0, f64::min) < -0.1
-    );
+    assert!(phi[fl.len() - 1].abs() < 0.1, "ends at {} deg", phi[fl.len() - 1]);
+    assert!(max_of(fl.col("p_radps")) > 0.1 && fl.col("p_radps").iter().cloned().fold(0.0, f64::min) < -0.1);
 }
 
 /// Times of the upward zero crossings of v (ignoring |v| < eps).
@@ -776,10 +601,7 @@ fn sweeps_cover_0_1_to_10_rad_per_s_with_modest_amplitude() {
         let fl = flight(name);
         let v: Vec<f64> = fl.col(col).iter().map(|x| x - base).collect();
         let peak = v.iter().map(|x| x.abs()).fold(0.0, f64::max);
-        assert!(
-            peak <= amp * 1.01 && peak > 0.8 * amp,
-            "{name}: peak {peak} (amplitude {amp})"
-        );
+        assert!(peak <= amp * 1.01 && peak > 0.8 * amp, "{name}: peak {peak} (amplitude {amp})");
         let up = crossings(fl.col("t_s"), &v, 1e-3 * amp);
         assert!(up.len() > 30, "{name}: {} cycles", up.len());
         let first = up[1] - up[0];
@@ -789,16 +611,8 @@ fn sweeps_cover_0_1_to_10_rad_per_s_with_modest_amplitude() {
         assert!(last < 0.8 && last > 0.55, "{name}: last period {last} s");
     }
     // the rotational sweeps stay within 3 deg of attitude
-    for (name, col) in [
-        ("sweep-roll", "phi_deg"),
-        ("sweep-pitch", "theta_deg"),
-        ("sweep-yaw", "psi_deg"),
-    ] {
-        let m = flight(name)
-            .col(col)
-            .iter()
-            .map(|&a| wrap180(a).abs())
-            .fold(0.0, f64::max);
+    for (name, col) in [("sweep-roll", "phi_deg"), ("sweep-pitch", "theta_deg"), ("sweep-yaw", "psi_deg")] {
+        let m = flight(name).col(col).iter().map(|&a| wrap180(a).abs()).fold(0.0, f64::max);
         assert!(m <= 3.01 && m > 2.0, "{name}: {col} reaches {m} deg");
     }
 }

@@ -136,12 +136,7 @@ fn round_to_half(x: f64) -> f64 {
     (2.0 * x).round() / 2.0
 }
 
-fn analyze_scenario(
-    source: &str,
-    name: &str,
-    rows: &[&ResultRow],
-    seed: u64,
-) -> Result<ScenarioReport, InputError> {
+fn analyze_scenario(source: &str, name: &str, rows: &[&ResultRow], seed: u64) -> Result<ScenarioReport, InputError> {
     let mut counts = PairCounts::new(T);
     let mut pilots: Vec<&str> = Vec::new();
     for r in rows {
@@ -251,11 +246,7 @@ fn analyze_scenario(
     let mut differences = Vec::new();
     for i in 0..T {
         for j in i + 1..T {
-            let (b, w) = if scores[i] >= scores[j] {
-                (i, j)
-            } else {
-                (j, i)
-            };
+            let (b, w) = if scores[i] >= scores[j] { (i, j) } else { (j, i) };
             let difference = scores[b] - scores[w];
             let p_value = (v > 0.0).then(|| {
                 let q = (difference - 0.5).max(0.0) * std::f64::consts::SQRT_2 / sigma;
@@ -305,9 +296,7 @@ impl ScenarioReport {
 
     /// The range test at `level` (0.05 or 0.10).
     pub fn range_test(&self, level: f64) -> Option<&RangeTest> {
-        self.range_tests
-            .iter()
-            .find(|r| (r.level - level).abs() < 1e-12)
+        self.range_tests.iter().find(|r| (r.level - level).abs() < 1e-12)
     }
 }
 
@@ -367,12 +356,7 @@ fn opt(x: Option<f64>) -> J {
 }
 
 fn obj(entries: Vec<(&str, J)>) -> J {
-    J::Obj(
-        entries
-            .into_iter()
-            .map(|(k, v)| (k.to_string(), v))
-            .collect(),
-    )
+    J::Obj(entries.into_iter().map(|(k, v)| (k.to_string(), v)).collect())
 }
 
 fn by_condition(values: [f64; T]) -> J {
@@ -424,12 +408,7 @@ fn scenario_json(s: &ScenarioReport) -> J {
                         Condition::ALL
                             .iter()
                             .filter(|b| *b != a)
-                            .map(|b| {
-                                (
-                                    b.name().to_string(),
-                                    J::Num(s.pair_probabilities[a.index()][b.index()]),
-                                )
-                            })
+                            .map(|b| (b.name().to_string(), J::Num(s.pair_probabilities[a.index()][b.index()])))
                             .collect(),
                     ),
                 )
@@ -458,12 +437,7 @@ fn scenario_json(s: &ScenarioReport) -> J {
                             J::Arr(
                                 r.differing
                                     .iter()
-                                    .map(|(a, b)| {
-                                        J::Arr(vec![
-                                            J::Str(a.name().into()),
-                                            J::Str(b.name().into()),
-                                        ])
-                                    })
+                                    .map(|(a, b)| J::Arr(vec![J::Str(a.name().into()), J::Str(b.name().into())]))
                                     .collect(),
                             ),
                         ),
@@ -491,16 +465,8 @@ fn scenario_json(s: &ScenarioReport) -> J {
         None => vec![("model", J::Null)],
     };
     bt_entries.push(("uniqueness_condition", J::Bool(bt.uniqueness_condition)));
-    for (key, fit) in [
-        ("without_order", &bt.without_order),
-        ("with_order", &bt.with_order),
-    ] {
-        bt_entries.push((
-            key,
-            fit.as_ref()
-                .map(|f| obj(model_json(f, bt.p_order)))
-                .unwrap_or(J::Null),
-        ));
+    for (key, fit) in [("without_order", &bt.without_order), ("with_order", &bt.with_order)] {
+        bt_entries.push((key, fit.as_ref().map(|f| obj(model_json(f, bt.p_order))).unwrap_or(J::Null)));
     }
     obj(vec![
         ("title", J::Str(s.title.clone())),
@@ -533,12 +499,7 @@ impl Report {
     pub fn to_json(&self) -> String {
         let j = obj(vec![(
             "scenarios",
-            J::Obj(
-                self.scenarios
-                    .iter()
-                    .map(|s| (s.name.clone(), scenario_json(s)))
-                    .collect(),
-            ),
+            J::Obj(self.scenarios.iter().map(|s| (s.name.clone(), scenario_json(s))).collect()),
         )]);
         serde_json::to_string_pretty(&j).expect("JSON of plain values")
     }
@@ -552,19 +513,10 @@ impl Report {
             Some(p) if p < 0.10 => "* ",
             _ => "  ",
         };
-        let width = self
-            .scenarios
-            .iter()
-            .map(|s| s.title.len())
-            .max()
-            .unwrap_or(8)
-            .max(8);
+        let width = self.scenarios.iter().map(|s| s.title.len()).max().unwrap_or(8).max(8);
         let heads: Vec<&str> = Condition::ALL.iter().map(|c| c.name()).collect();
 
-        out.push_str(&format!(
-            "Paired comparisons of {} (Ko 2012, Section 7.2.1)\n\n",
-            self.source
-        ));
+        out.push_str(&format!("Paired comparisons of {} (Ko 2012, Section 7.2.1)\n\n", self.source));
         out.push_str("Total scores (eqs. 7.2-7.3, Table 7.1)\n");
         out.push_str(&format!(
             "{:width$}  pilots   n  {:>6} {:>6} {:>6} {:>6}\n",
@@ -595,20 +547,14 @@ impl Report {
             for (k, level) in LEVELS.iter().enumerate() {
                 if let Some(rt) = s.range_test(*level) {
                     for (a, b) in &rt.differing {
-                        let earlier = k > 0
-                            && s.range_test(LEVELS[k - 1])
-                                .is_some_and(|e| e.differing.contains(&(*a, *b)));
+                        let earlier = k > 0 && s.range_test(LEVELS[k - 1]).is_some_and(|e| e.differing.contains(&(*a, *b)));
                         if !earlier {
                             let p = s
                                 .differences
                                 .iter()
                                 .find(|d| d.better == *a && d.worse == *b)
                                 .and_then(|d| d.p_value);
-                            differing.push(format!(
-                                "{a} > {b} at {:.0}% (P = {})",
-                                level * 100.0,
-                                f2(p)
-                            ));
+                            differing.push(format!("{a} > {b} at {:.0}% (P = {})", level * 100.0, f2(p)));
                         }
                     }
                 }
@@ -633,9 +579,7 @@ impl Report {
             ));
         }
 
-        out.push_str(
-            "\nExtended Bradley-Terry model fits (eqs. 7.13-7.19, Appendix C.2, Table 7.3)\n",
-        );
+        out.push_str("\nExtended Bradley-Terry model fits (eqs. 7.13-7.19, Appendix C.2, Table 7.3)\n");
         out.push_str(&format!(
             "{:width$}   model        G.O.F.     R  P(gamma=1)  P(equal)  {:>6} {:>6} {:>6} {:>6}  gamma     nu\n",
             "Scenario", heads[0], heads[1], heads[2], heads[3]

@@ -56,10 +56,7 @@ impl PairCounts {
     /// a_i = sum_j [2 (w1_ij + w2_ji) + wo_ij + wo_ji] (twice the score of eq. 7.3).
     pub fn a(&self, i: usize) -> f64 {
         (0..self.t())
-            .map(|j| {
-                2.0 * (self.w[i][j][0] + self.w[j][i][1]) as f64
-                    + (self.w[i][j][2] + self.w[j][i][2]) as f64
-            })
+            .map(|j| 2.0 * (self.w[i][j][0] + self.w[j][i][1]) as f64 + (self.w[i][j][2] + self.w[j][i][2]) as f64)
             .sum()
     }
 
@@ -259,9 +256,7 @@ pub fn fit_from(data: &PairCounts, model: Model, start: Params, it: Iteration) -
     if to == 0.0 {
         p.nu = 0.0;
     }
-    let den = |p: &Params, i: usize, j: usize| {
-        p.pi[i] + p.gamma * p.pi[j] + p.nu * (p.pi[i] * p.pi[j]).sqrt()
-    };
+    let den = |p: &Params, i: usize, j: usize| p.pi[i] + p.gamma * p.pi[j] + p.nu * (p.pi[i] * p.pi[j]).sqrt();
     let mut trace = vec![log_likelihood(data, &p)];
     let mut converged = false;
     let mut iterations = 0;
@@ -370,12 +365,7 @@ pub struct Estimate {
 
 /// Fit `model` from the starting values of Davidson and Beaver and from `random_starts` seeded
 /// random starts. `None` when the model cannot be estimated (see [`equal_merits`]).
-pub fn estimate(
-    data: &PairCounts,
-    model: Model,
-    random_starts: usize,
-    seed: u64,
-) -> Option<Estimate> {
+pub fn estimate(data: &PairCounts, model: Model, random_starts: usize, seed: u64) -> Option<Estimate> {
     let start = equal_merits(data, model)?;
     let t = data.t();
     let mut fit = fit_from(data, model, start, Iteration::default());
@@ -388,9 +378,7 @@ pub fn estimate(
         let gamma = (rng.random_range(-1.6_f64..1.6)).exp();
         let nu = (rng.random_range(-1.6_f64..1.6)).exp();
         let other = fit_from(data, model, Params { pi, gamma, nu }, Iteration::default());
-        let d = (0..t)
-            .map(|i| (other.params.pi[i] - fit.params.pi[i]).abs())
-            .fold(0.0, f64::max);
+        let d = (0..t).map(|i| (other.params.pi[i] - fit.params.pi[i]).abs()).fold(0.0, f64::max);
         spread = spread.max(d);
         let agree = other.converged
             && d < 1e-6
@@ -592,10 +580,7 @@ pub fn analyse(data: &PairCounts, seed: u64) -> Analysis {
     let without_order = model_fit(data, Model::Ties, seed);
     let with_order = model_fit(data, Model::TiesAndOrder, seed.wrapping_add(1));
     let p_order = match (&without_order, &with_order) {
-        (Some(n), Some(w)) => chi_square_sf(
-            2.0 * (w.estimate.fit.log_likelihood - n.estimate.fit.log_likelihood),
-            1.0,
-        ),
+        (Some(n), Some(w)) => chi_square_sf(2.0 * (w.estimate.fit.log_likelihood - n.estimate.fit.log_likelihood), 1.0),
         _ => None,
     };
     Analysis {

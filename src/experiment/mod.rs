@@ -107,10 +107,7 @@ pub const THESIS_SCENARIOS: [(&str, u32, &str); 6] = [
 
 /// The thesis's number and title of a scenario key, if it is one of the six.
 pub fn thesis_scenario(key: &str) -> Option<(u32, &'static str)> {
-    THESIS_SCENARIOS
-        .iter()
-        .find(|(k, _, _)| *k == key)
-        .map(|(_, n, t)| (*n, *t))
+    THESIS_SCENARIOS.iter().find(|(k, _, _)| *k == key).map(|(_, n, t)| (*n, *t))
 }
 
 #[cfg(test)]

@@ -78,16 +78,12 @@ impl PilotPlan {
             .iter()
             .enumerate()
             .flat_map(|(b, block)| {
-                block
-                    .pairs
-                    .iter()
-                    .enumerate()
-                    .map(move |(i, pair)| PlannedPair {
-                        scenario: block.scenario.clone(),
-                        block: b,
-                        index: i,
-                        pair: *pair,
-                    })
+                block.pairs.iter().enumerate().map(move |(i, pair)| PlannedPair {
+                    scenario: block.scenario.clone(),
+                    block: b,
+                    index: i,
+                    pair: *pair,
+                })
             })
             .collect()
     }
@@ -142,10 +138,7 @@ impl Plan {
             let blocks = read_pilot(&table, &scenarios)?;
             for s in &scenarios {
                 if !blocks.iter().any(|b| b.scenario == s.key) {
-                    return Err(pilots_table.error_at(
-                        id,
-                        format!("pilot `{id}` does not fly scenario `{}`", s.key),
-                    ));
+                    return Err(pilots_table.error_at(id, format!("pilot `{id}` does not fly scenario `{}`", s.key)));
                 }
             }
             table.finish()?;
@@ -177,10 +170,7 @@ fn read_scenarios(table: &TableReader<'_>) -> Result<Vec<Scenario>, InputError> 
         }
         let number = number as u32;
         if let Some(other) = scenarios.iter().find(|o| o.number == number) {
-            return Err(s.error_at(
-                "number",
-                format!("scenario `{}` already has number {number}", other.key),
-            ));
+            return Err(s.error_at("number", format!("scenario `{}` already has number {number}", other.key)));
         }
         let title = s.str("title")?.to_string();
         s.finish()?;
@@ -200,13 +190,7 @@ fn read_pilot(table: &TableReader<'_>, scenarios: &[Scenario]) -> Result<Vec<Blo
         let text = table.str(key)?;
         if !scenarios.iter().any(|s| s.key == key) {
             let known: Vec<&str> = scenarios.iter().map(|s| s.key.as_str()).collect();
-            return Err(table.error_at(
-                key,
-                format!(
-                    "unknown scenario (the plan's scenarios: {})",
-                    known.join(", ")
-                ),
-            ));
+            return Err(table.error_at(key, format!("unknown scenario (the plan's scenarios: {})", known.join(", "))));
         }
         let pairs = parse_pairs(text).map_err(|m| table.error_at(key, m))?;
         check_block(&pairs).map_err(|m| table.error_at(key, m))?;
@@ -223,12 +207,9 @@ fn parse_pairs(text: &str) -> Result<Vec<Pair>, String> {
     let mut pairs = Vec::new();
     for (k, item) in text.split(',').enumerate() {
         let item = item.trim();
-        let (a, b) = item.split_once('/').ok_or_else(|| {
-            format!(
-                "pair {} `{item}`: expected FIRST/SECOND, e.g. \"N/Omega\"",
-                k + 1
-            )
-        })?;
+        let (a, b) = item
+            .split_once('/')
+            .ok_or_else(|| format!("pair {} `{item}`: expected FIRST/SECOND, e.g. \"N/Omega\"", k + 1))?;
         let cond = |s: &str| {
             Condition::parse(s).ok_or_else(|| {
                 format!(
@@ -243,10 +224,7 @@ fn parse_pairs(text: &str) -> Result<Vec<Pair>, String> {
             second: cond(b)?,
         };
         if pair.first == pair.second {
-            return Err(format!(
-                "pair {} `{item}`: a condition cannot be compared with itself",
-                k + 1
-            ));
+            return Err(format!("pair {} `{item}`: a condition cannot be compared with itself", k + 1));
         }
         pairs.push(pair);
     }
@@ -300,9 +278,7 @@ mod tests {
     const THESIS: &str = include_str!("../../config/experiments/thesis.toml");
 
     fn small(pilot_line: &str) -> String {
-        format!(
-            "[scenarios.roll]\nnumber = 3\ntitle = \"Large Roll\"\n\n[pilots.1]\n{pilot_line}\n"
-        )
+        format!("[scenarios.roll]\nnumber = 3\ntitle = \"Large Roll\"\n\n[pilots.1]\n{pilot_line}\n")
     }
 
     #[test]
@@ -310,15 +286,8 @@ mod tests {
         let plan = Plan::parse("thesis.toml", THESIS).unwrap();
         assert_eq!(plan.scenarios.len(), 6);
         assert_eq!(plan.pilots.len(), 5);
-        let keys: Vec<(&str, u32)> = plan
-            .scenarios
-            .iter()
-            .map(|s| (s.key.as_str(), s.number))
-            .collect();
-        let expected: Vec<(&str, u32)> = super::super::THESIS_SCENARIOS
-            .iter()
-            .map(|(k, n, _)| (*k, *n))
-            .collect();
+        let keys: Vec<(&str, u32)> = plan.scenarios.iter().map(|s| (s.key.as_str(), s.number)).collect();
+        let expected: Vec<(&str, u32)> = super::super::THESIS_SCENARIOS.iter().map(|(k, n, _)| (*k, *n)).collect();
         assert_eq!(keys, expected);
         for p in &plan.pilots {
             assert_eq!(p.sequence().len(), 36);
@@ -358,11 +327,7 @@ mod tests {
 
     #[test]
     fn a_good_small_plan_loads() {
-        let plan = Plan::parse(
-            "p.toml",
-            &small("roll = \"N/F, Omega/C, F/Omega, C/N, N/Omega, F/C\""),
-        )
-        .unwrap();
+        let plan = Plan::parse("p.toml", &small("roll = \"N/F, Omega/C, F/Omega, C/N, N/Omega, F/C\"")).unwrap();
         assert_eq!(plan.pilot("1").unwrap().blocks[0].pairs.len(), 6);
     }
 
@@ -372,45 +337,34 @@ mod tests {
 
     #[test]
     fn a_missing_pair_is_refused_with_its_line() {
-        let e = refusal(&small(
-            "roll = \"N/F, Omega/C, F/Omega, C/N, N/Omega, N/F\"",
-        ));
+        let e = refusal(&small("roll = \"N/F, Omega/C, F/Omega, C/N, N/Omega, N/F\""));
         assert!(e.starts_with("p.toml:6: pilots.1.roll: "), "{e}");
         assert!(e.contains("F/C is never flown"), "{e}");
     }
 
     #[test]
     fn an_unknown_condition_is_refused_with_its_line() {
-        let e = refusal(&small(
-            "roll = \"N/F, Omega/X, F/Omega, C/N, N/Omega, F/C\"",
-        ));
+        let e = refusal(&small("roll = \"N/F, Omega/X, F/Omega, C/N, N/Omega, F/C\""));
         assert!(e.starts_with("p.toml:6: pilots.1.roll: pair 2"), "{e}");
         assert!(e.contains("unknown condition `X`"), "{e}");
     }
 
     #[test]
     fn a_self_pair_is_refused() {
-        let e = refusal(&small(
-            "roll = \"N/N, Omega/C, F/Omega, C/N, N/Omega, F/C\"",
-        ));
+        let e = refusal(&small("roll = \"N/N, Omega/C, F/Omega, C/N, N/Omega, F/C\""));
         assert!(e.contains("p.toml:6:") && e.contains("itself"), "{e}");
     }
 
     #[test]
     fn an_unknown_scenario_is_refused() {
         let e = refusal(&small("rol = \"N/F, Omega/C, F/Omega, C/N, N/Omega, F/C\""));
-        assert!(
-            e.starts_with("p.toml:6: pilots.1.rol: unknown scenario"),
-            "{e}"
-        );
+        assert!(e.starts_with("p.toml:6: pilots.1.rol: unknown scenario"), "{e}");
     }
 
     #[test]
     fn a_scenario_not_flown_is_refused() {
-        let text = small("roll = \"N/F, Omega/C, F/Omega, C/N, N/Omega, F/C\"").replace(
-            "[pilots.1]",
-            "[scenarios.wind]\nnumber = 5\ntitle = \"Windshear\"\n\n[pilots.1]",
-        );
+        let text = small("roll = \"N/F, Omega/C, F/Omega, C/N, N/Omega, F/C\"")
+            .replace("[pilots.1]", "[scenarios.wind]\nnumber = 5\ntitle = \"Windshear\"\n\n[pilots.1]");
         let e = refusal(&text);
         assert!(e.contains("does not fly scenario `wind`"), "{e}");
         assert!(e.starts_with("p.toml:9:"), "{e}");
@@ -421,10 +375,7 @@ mod tests {
         let e = refusal(&small(
             "roll = \"N/F, N/F, Omega/C, C/Omega, F/Omega, Omega/F, C/N, N/C, N/Omega, Omega/N, F/C, C/F, N/F, N/F\"",
         ));
-        assert!(
-            e.contains("flown equally often") || e.contains("balance"),
-            "{e}"
-        );
+        assert!(e.contains("flown equally often") || e.contains("balance"), "{e}");
         let e = refusal(&small(
             "roll = \"N/F, F/N, Omega/C, C/Omega, F/Omega, Omega/F, C/N, N/C, N/Omega, Omega/N, C/F, C/F\"",
         ));
@@ -434,9 +385,6 @@ mod tests {
         let e = refusal("[scenarios.roll]\nnumber = 3\ntitle = \"x\"\n[pilots]\n");
         assert!(e.contains("no pilot"), "{e}");
         let e = refusal(&small("roll = 7"));
-        assert!(
-            e.starts_with("p.toml:6: pilots.1.roll: expected a string"),
-            "{e}"
-        );
+        assert!(e.starts_with("p.toml:6: pilots.1.roll: expected a string"), "{e}");
     }
 }

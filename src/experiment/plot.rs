@@ -56,10 +56,9 @@ pub fn plot_scores(report: &Report, path: &Path) -> Result<(), Error> {
             .label_style(("sans-serif", 16))
             .axis_desc_style(("sans-serif", 17))
             .x_label_formatter(&|v| match v {
-                SegmentValue::CenterOf(i) | SegmentValue::Exact(i) => Condition::ALL
-                    .get(*i as usize)
-                    .map(|c| c.symbol().to_string())
-                    .unwrap_or_default(),
+                SegmentValue::CenterOf(i) | SegmentValue::Exact(i) => {
+                    Condition::ALL.get(*i as usize).map(|c| c.symbol().to_string()).unwrap_or_default()
+                }
                 SegmentValue::Last => String::new(),
             })
             .y_labels(((ymax / 2.0) as usize + 1).min(12))
@@ -71,10 +70,7 @@ pub fn plot_scores(report: &Report, path: &Path) -> Result<(), Error> {
             .draw_series(Condition::ALL.iter().enumerate().map(|(i, c)| {
                 let i = i as u32;
                 let mut bar = Rectangle::new(
-                    [
-                        (SegmentValue::Exact(i), 0.0),
-                        (SegmentValue::Exact(i + 1), s.score(*c)),
-                    ],
+                    [(SegmentValue::Exact(i), 0.0), (SegmentValue::Exact(i + 1), s.score(*c))],
                     fill.filled(),
                 );
                 bar.set_margin(0, 0, 22, 22);
@@ -84,10 +80,7 @@ pub fn plot_scores(report: &Report, path: &Path) -> Result<(), Error> {
         let expected = s.n as f64 * (Condition::ALL.len() as f64 - 1.0) / 2.0;
         chart
             .draw_series(DashedLineSeries::new(
-                [
-                    (SegmentValue::Exact(0), expected),
-                    (SegmentValue::Last, expected),
-                ],
+                [(SegmentValue::Exact(0), expected), (SegmentValue::Last, expected)],
                 6,
                 4,
                 BLACK.stroke_width(1),

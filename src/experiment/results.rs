@@ -51,14 +51,7 @@ impl fmt::Display for Verdict {
 }
 
 /// The columns written, in this order.
-pub const COLUMNS: [&str; 6] = [
-    "pilot",
-    "scenario",
-    "first",
-    "second",
-    "verdict",
-    "timestamp",
-];
+pub const COLUMNS: [&str; 6] = ["pilot", "scenario", "first", "second", "verdict", "timestamp"];
 
 /// One comparison.
 #[derive(Debug, Clone, PartialEq)]
@@ -99,8 +92,7 @@ impl ResultRow {
 /// Read a results file. A file that cannot be read, or is malformed, is bad input.
 pub fn read_results(path: &Path) -> Result<Vec<ResultRow>, Error> {
     let source = path.display().to_string();
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| InputError::new(source.clone(), format!("cannot read: {e}")))?;
+    let text = std::fs::read_to_string(path).map_err(|e| InputError::new(source.clone(), format!("cannot read: {e}")))?;
     Ok(parse_results(&source, &text)?)
 }
 
@@ -124,9 +116,9 @@ pub fn parse_results(source: &str, text: &str) -> Result<Vec<ResultRow>, InputEr
     let csv_error = |e: csv::Error| {
         let line = e.position().map(|p| p.line() as usize).unwrap_or(1);
         let message = match e.kind() {
-            csv::ErrorKind::UnequalLengths {
-                expected_len, len, ..
-            } => format!("expected {expected_len} fields (as in the header), found {len}"),
+            csv::ErrorKind::UnequalLengths { expected_len, len, .. } => {
+                format!("expected {expected_len} fields (as in the header), found {len}")
+            }
             csv::ErrorKind::Utf8 { .. } => "not valid UTF-8".to_string(),
             _ => format!("not valid CSV: {e}"),
         };
@@ -137,13 +129,7 @@ pub fn parse_results(source: &str, text: &str) -> Result<Vec<ResultRow>, InputEr
     for (k, name) in header.iter().enumerate() {
         if let Some(c) = COLUMNS.iter().position(|c| *c == name) {
             if index[c].is_some() {
-                return Err(column_error(
-                    source,
-                    1,
-                    name,
-                    k,
-                    "this column appears twice".into(),
-                ));
+                return Err(column_error(source, 1, name, k, "this column appears twice".into()));
             }
             index[c] = Some(k);
         }
@@ -170,13 +156,7 @@ pub fn parse_results(source: &str, text: &str) -> Result<Vec<ResultRow>, InputEr
         let nonempty = |c: usize| {
             let v = get(c);
             if v.is_empty() {
-                Err(column_error(
-                    source,
-                    line,
-                    COLUMNS[c],
-                    col(c),
-                    "must not be empty".into(),
-                ))
+                Err(column_error(source, line, COLUMNS[c], col(c), "must not be empty".into()))
             } else {
                 Ok(v.to_string())
             }
@@ -215,9 +195,7 @@ pub fn parse_results(source: &str, text: &str) -> Result<Vec<ResultRow>, InputEr
                 format!("expected first, second or tie, found {:?}", get(4)),
             )
         })?;
-        let timestamp = index[5]
-            .map(|k| record.get(k).unwrap_or("").to_string())
-            .filter(|t| !t.is_empty());
+        let timestamp = index[5].map(|k| record.get(k).unwrap_or("").to_string()).filter(|t| !t.is_empty());
         rows.push(ResultRow {
             line,
             pilot,
@@ -233,9 +211,7 @@ pub fn parse_results(source: &str, text: &str) -> Result<Vec<ResultRow>, InputEr
 
 /// The CSV text of rows (with the header), as [`run_plan`](super::run_plan) writes them.
 pub fn to_csv(rows: &[ResultRow], header: bool) -> String {
-    let mut w = csv::WriterBuilder::new()
-        .has_headers(false)
-        .from_writer(Vec::new());
+    let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
     if header {
         w.write_record(COLUMNS).expect("writing to memory");
     }
@@ -282,16 +258,10 @@ mod tests {
     fn malformed_rows_name_line_and_column() {
         let bad = GOOD.replace("Omega,C,tie", "Omega,C,frist");
         let e = parse_results("r.csv", &bad).unwrap_err().to_string();
-        assert_eq!(
-            e,
-            "r.csv:3: verdict (column 5): expected first, second or tie, found \"frist\""
-        );
+        assert_eq!(e, "r.csv:3: verdict (column 5): expected first, second or tie, found \"frist\"");
         let bad = GOOD.replace("N,F,second", "N,X,second");
         let e = parse_results("r.csv", &bad).unwrap_err();
-        assert_eq!(
-            (e.line, e.field.as_deref()),
-            (Some(2), Some("second (column 4)"))
-        );
+        assert_eq!((e.line, e.field.as_deref()), (Some(2), Some("second (column 4)")));
         let bad = GOOD.replace("N,F,second", "N,N,second");
         assert_eq!(parse_results("r.csv", &bad).unwrap_err().line, Some(2));
         let bad = format!("{GOOD}1,large-roll,N,C\n");

@@ -109,15 +109,11 @@ impl ResultsFile {
             let header = text.lines().next().unwrap_or("");
             let names: Vec<&str> = header.split(',').map(str::trim).collect();
             if names != COLUMNS {
-                return Err(InputError::new(
-                    source,
-                    format!(
-                        "the header must be `{}` to append to this file",
-                        COLUMNS.join(",")
-                    ),
-                )
-                .at_line(1)
-                .into());
+                return Err(
+                    InputError::new(source, format!("the header must be `{}` to append to this file", COLUMNS.join(",")))
+                        .at_line(1)
+                        .into(),
+                );
             }
         }
         let mut file = OpenOptions::new()
@@ -163,10 +159,7 @@ fn sync_parent(path: &Path) {
 
 /// The current time, RFC 3339, UTC, to the second.
 pub fn timestamp_now() -> String {
-    let secs = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map(|d| d.as_secs())
-        .unwrap_or(0);
+    let secs = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
     rfc3339(secs)
 }
 
@@ -183,12 +176,7 @@ fn rfc3339(secs: u64) -> String {
     let d = doy - (153 * mp + 2) / 5 + 1;
     let m = if mp < 10 { mp + 3 } else { mp - 9 };
     let y = yoe + era * 400 + i64::from(m <= 2);
-    format!(
-        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
-        rem / 3600,
-        rem % 3600 / 60,
-        rem % 60
-    )
+    format!("{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z", rem / 3600, rem % 3600 / 60, rem % 60)
 }
 
 enum Step {
@@ -212,11 +200,7 @@ pub fn run_plan(
         let known: Vec<&str> = plan.pilots.iter().map(|p| p.id.as_str()).collect();
         InputError::new(
             "command line",
-            format!(
-                "pilot `{pilot_id}` is not in {} (its pilots: {})",
-                plan.source,
-                known.join(", ")
-            ),
+            format!("pilot `{pilot_id}` is not in {} (its pilots: {})", plan.source, known.join(", ")),
         )
         .field("--pilot")
     })?;
@@ -237,10 +221,7 @@ pub fn run_plan(
             .at_line(row.line)
             .into());
         };
-        if row.scenario != planned.scenario
-            || row.first != planned.pair.first
-            || row.second != planned.pair.second
-        {
+        if row.scenario != planned.scenario || row.first != planned.pair.first || row.second != planned.pair.second {
             return Err(InputError::new(
                 source,
                 format!(
@@ -322,15 +303,7 @@ pub fn run_plan(
             }
         }
         let pairs_in_block = pilot.blocks[planned.block].pairs.len();
-        match fly_pair(
-            plan,
-            planned,
-            k,
-            sequence.len(),
-            pairs_in_block,
-            control,
-            operator,
-        )? {
+        match fly_pair(plan, planned, k, sequence.len(), pairs_in_block, control, operator)? {
             Flown::Verdict(verdict) => {
                 let row = ResultRow {
                     line: 0,
@@ -343,11 +316,7 @@ pub fn run_plan(
                 };
                 file.append(&to_csv(&[row], false))?;
                 summary.recorded_now += 1;
-                operator.say(&format!(
-                    "Verdict recorded: pair {} of {}.",
-                    k + 1,
-                    sequence.len()
-                ))?;
+                operator.say(&format!("Verdict recorded: pair {} of {}.", k + 1, sequence.len()))?;
             }
             Flown::Stop(Step::Quit) => {
                 summary.stopped = true;
@@ -358,10 +327,7 @@ pub fn run_plan(
     }
     summary.complete = summary.recorded_before + summary.recorded_now == summary.total_pairs;
     if summary.complete {
-        operator.say(&format!(
-            "Pilot {pilot_id}: all {} pairs recorded.",
-            summary.total_pairs
-        ))?;
+        operator.say(&format!("Pilot {pilot_id}: all {} pairs recorded.", summary.total_pairs))?;
     } else {
         operator.say(&format!(
             "Stopped. {} of {} pairs recorded; run again to resume.",
@@ -389,21 +355,16 @@ enum Flown {
 
 /// One run: tuning, engage, fly until the operator says it is over, park. The platform is parked
 /// on every way out once it was engaged.
-fn fly_run(
-    tuning: &str,
-    announce: &str,
-    control: &mut dyn MotionControl,
-    operator: &mut Operator<'_>,
-) -> Result<Option<Step>, Error> {
+fn fly_run(tuning: &str, announce: &str, control: &mut dyn MotionControl, operator: &mut Operator<'_>) -> Result<Option<Step>, Error> {
     control.set_tuning(tuning)?;
     if let Err(e) = control.engage() {
         // It may have moved before failing: park, best effort, and report the engage failure.
         let _ = control.park();
         return Err(e);
     }
-    let answer = operator.say(announce).and_then(|_| {
-        operator.ask("Press Enter when the aircraft is recovered and the run is over:")
-    });
+    let answer = operator
+        .say(announce)
+        .and_then(|_| operator.ask("Press Enter when the aircraft is recovered and the run is over:"));
     let parked = control.park();
     let answer = answer?;
     parked?;

@@ -159,14 +159,7 @@ fn hexapod_of(p: &Params, options: &FitOptions, centre: f64) -> SymmetricHexapod
 const LOWER: Params = [0.4, 4.0, 4.0, 0.8, 0.05, 0.05];
 
 fn upper(options: &FitOptions) -> Params {
-    [
-        0.95 * options.base_radius_m,
-        60.0,
-        60.0,
-        options.max_neutral_height_m,
-        1.5,
-        1.5,
-    ]
+    [0.95 * options.base_radius_m, 60.0, 60.0, options.max_neutral_height_m, 1.5, 1.5]
 }
 
 fn cost(p: &Params, options: &FitOptions, centre: f64) -> f64 {
@@ -186,11 +179,7 @@ fn cost(p: &Params, options: &FitOptions, centre: f64) -> f64 {
     }
     let g = h.geometry(0.0, 1.0, 1.0);
     (0..6)
-        .map(|a| {
-            (g.single_dof_excursion(a) / options.excursion[a])
-                .ln()
-                .powi(2)
-        })
+        .map(|a| (g.single_dof_excursion(a) / options.excursion[a]).ln().powi(2))
         .sum()
 }
 
@@ -204,16 +193,13 @@ fn nelder_mead(f: &dyn Fn(&Params) -> f64, start: Params, step: Params, evals: u
         simplex.push((x, f(&x)));
     }
     let mut n = 7;
-    let combine = |a: &Params, b: &Params, t: f64| -> Params {
-        std::array::from_fn(|k| a[k] + t * (b[k] - a[k]))
-    };
+    let combine = |a: &Params, b: &Params, t: f64| -> Params { std::array::from_fn(|k| a[k] + t * (b[k] - a[k])) };
     while n < evals {
         simplex.sort_by(|a, b| a.1.total_cmp(&b.1));
         if simplex[6].1 - simplex[0].1 <= 1e-14 {
             break;
         }
-        let centroid: Params =
-            std::array::from_fn(|k| simplex[..6].iter().map(|s| s.0[k]).sum::<f64>() / 6.0);
+        let centroid: Params = std::array::from_fn(|k| simplex[..6].iter().map(|s| s.0[k]).sum::<f64>() / 6.0);
         let worst = simplex[6];
         let reflected = combine(&centroid, &worst.0, -1.0);
         let fr = f(&reflected);
@@ -222,11 +208,7 @@ fn nelder_mead(f: &dyn Fn(&Params) -> f64, start: Params, step: Params, evals: u
             let expanded = combine(&centroid, &worst.0, -2.0);
             let fe = f(&expanded);
             n += 1;
-            simplex[6] = if fe < fr {
-                (expanded, fe)
-            } else {
-                (reflected, fr)
-            };
+            simplex[6] = if fe < fr { (expanded, fe) } else { (reflected, fr) };
         } else if fr < simplex[5].1 {
             simplex[6] = (reflected, fr);
         } else {
@@ -258,10 +240,7 @@ fn nelder_mead(f: &dyn Fn(&Params) -> f64, start: Params, step: Params, evals: u
 /// Jacobian entry of that axis), the ratios v k_a / target_a spread over [v m, v M], and the
 /// worst error is smallest at v = 2 / (m + M).
 pub fn best_leg_speed(g: &Geometry, targets: &[f64; 6]) -> f64 {
-    let unit = Geometry {
-        max_speed_mps: 1.0,
-        ..*g
-    };
+    let unit = Geometry { max_speed_mps: 1.0, ..*g };
     let ratios: [f64; 6] = std::array::from_fn(|a| unit.single_dof_speed(a) / targets[a]);
     let m = ratios.iter().copied().fold(f64::INFINITY, f64::min);
     let big = ratios.iter().copied().fold(0.0, f64::max);
@@ -272,10 +251,7 @@ pub fn best_leg_speed(g: &Geometry, targets: &[f64; 6]) -> f64 {
 /// Deterministic; the result, rounded to 0.1 mm and 0.01 deg as the config file writes it, is
 /// what `config/geometry.toml` holds.
 pub fn fit_geometry(options: &FitOptions) -> FittedGeometry {
-    let starts: [Params; 2] = [
-        [1.2, 20.0, 20.0, 2.0, 0.35, 0.35],
-        [0.9, 40.0, 12.0, 1.6, 0.3, 0.3],
-    ];
+    let starts: [Params; 2] = [[1.2, 20.0, 20.0, 2.0, 0.35, 0.35], [0.9, 40.0, 12.0, 1.6, 0.3, 0.3]];
     let step: Params = [0.2, 8.0, 8.0, 0.3, 0.1, 0.1];
     let mut best: Option<(f64, Params, f64)> = None;
     for centre in [0.0, 60.0] {
@@ -312,9 +288,7 @@ pub fn finish(hexapod: SymmetricHexapod, options: &FitOptions) -> FittedGeometry
         geometry,
         capabilities,
         options: *options,
-        excursion_error: std::array::from_fn(|a| {
-            capabilities.excursion[a] / options.excursion[a] - 1.0
-        }),
+        excursion_error: std::array::from_fn(|a| capabilities.excursion[a] / options.excursion[a] - 1.0),
         speed_error: std::array::from_fn(|a| capabilities.speed[a] / options.speed[a] - 1.0),
     }
 }
@@ -327,10 +301,7 @@ fn row(v: &Vector3<f64>) -> String {
 impl FittedGeometry {
     /// The largest |relative error| of the six excursions.
     pub fn worst_excursion_error(&self) -> f64 {
-        self.excursion_error
-            .iter()
-            .map(|e| e.abs())
-            .fold(0.0, f64::max)
+        self.excursion_error.iter().map(|e| e.abs()).fold(0.0, f64::max)
     }
 
     /// The text of `config/geometry.toml` for this fit.
@@ -400,20 +371,12 @@ max_accel_mps2 = {:.4}
 [joints]
 # Base joints b_i, inertial frame, m (leg i is the i-th row of both arrays).
 base_joints_m = [",
-            self.options.max_accel_mps2,
-            g.leg_min_m,
-            g.leg_max_m,
-            g.margin_m,
-            g.max_speed_mps,
-            g.max_accel_mps2,
+            self.options.max_accel_mps2, g.leg_min_m, g.leg_max_m, g.margin_m, g.max_speed_mps, g.max_accel_mps2,
         );
         for b in &g.base_joints_m {
             let _ = writeln!(t, "    {},", row(b));
         }
-        let _ = writeln!(
-            t,
-            "]\n# Platform joints p_i, platform frame, m.\nplatform_joints_m = ["
-        );
+        let _ = writeln!(t, "]\n# Platform joints p_i, platform frame, m.\nplatform_joints_m = [");
         for p in &g.platform_joints_m {
             let _ = writeln!(t, "    {},", row(p));
         }

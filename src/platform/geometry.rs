@@ -78,10 +78,7 @@ fn vec3(row: &[f64]) -> Vector3<f64> {
 fn joints(t: &TableReader<'_>, key: &str) -> Result<[Vector3<f64>; LEGS], InputError> {
     let rows = t.f64_rows(key, 3)?;
     if rows.len() != LEGS {
-        return Err(t.error_at(
-            key,
-            format!("expected {LEGS} joints of [x, y, z], found {}", rows.len()),
-        ));
+        return Err(t.error_at(key, format!("expected {LEGS} joints of [x, y, z], found {}", rows.len())));
     }
     Ok(std::array::from_fn(|i| vec3(&rows[i])))
 }
@@ -125,20 +122,13 @@ impl Geometry {
         positive("max_speed_mps", g.max_speed_mps)?;
         positive("max_accel_mps2", g.max_accel_mps2)?;
         if g.leg_max_m <= g.leg_min_m {
-            return Err(l.error_at(
-                "max_m",
-                format!("must exceed min_m = {}, found {}", g.leg_min_m, g.leg_max_m),
-            ));
+            return Err(l.error_at("max_m", format!("must exceed min_m = {}, found {}", g.leg_min_m, g.leg_max_m)));
         }
         let stroke = g.leg_max_m - g.leg_min_m;
         if !(g.margin_m >= 0.0 && g.margin_m <= 0.1 * stroke) {
             return Err(l.error_at(
                 "margin_m",
-                format!(
-                    "must be in [0, 10% of the stroke = {:.4}] m, found {}",
-                    0.1 * stroke,
-                    g.margin_m
-                ),
+                format!("must be in [0, 10% of the stroke = {:.4}] m, found {}", 0.1 * stroke, g.margin_m),
             ));
         }
         l.finish()?;
@@ -181,10 +171,7 @@ impl Geometry {
 
     /// The limiter's usable length range [min + margin, max - margin], m.
     pub fn usable_range_m(&self) -> (f64, f64) {
-        (
-            self.leg_min_m + self.margin_m,
-            self.leg_max_m - self.margin_m,
-        )
+        (self.leg_min_m + self.margin_m, self.leg_max_m - self.margin_m)
     }
 
     /// Leg lengths at the neutral pose, m.
@@ -194,9 +181,7 @@ impl Geometry {
 
     /// True when every leg of `pose` lies in [lo, hi] (false for a non-finite pose).
     pub fn pose_fits(&self, pose: &Pose, lo: f64, hi: f64) -> bool {
-        kinematics::leg_lengths(self, pose)
-            .iter()
-            .all(|&l| l >= lo && l <= hi)
+        kinematics::leg_lengths(self, pose).iter().all(|&l| l >= lo && l <= hi)
     }
 
     /// The single-degree-of-freedom excursion along one axis (0..6 in pose order): the largest d
@@ -204,19 +189,14 @@ impl Geometry {
     /// out from neutral (5 mm or 0.25 deg) to the first pose that leaves the limits, then
     /// bisecting; capped at 10 m or 90 deg.
     pub fn single_dof_excursion(&self, axis: usize) -> f64 {
-        let (step, cap) = if axis < 3 {
-            (5e-3, 10.0)
-        } else {
-            (0.25 * DEG, 90.0 * DEG)
-        };
+        let (step, cap) = if axis < 3 { (5e-3, 10.0) } else { (0.25 * DEG, 90.0 * DEG) };
         let fits = |d: f64| {
             let mut a = [0.0; 6];
             a[axis] = d;
             let plus = Pose::from_array(a);
             a[axis] = -d;
             let minus = Pose::from_array(a);
-            self.pose_fits(&plus, self.leg_min_m, self.leg_max_m)
-                && self.pose_fits(&minus, self.leg_min_m, self.leg_max_m)
+            self.pose_fits(&plus, self.leg_min_m, self.leg_max_m) && self.pose_fits(&minus, self.leg_min_m, self.leg_max_m)
         };
         let mut good = 0.0;
         let mut bad = loop {

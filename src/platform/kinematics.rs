@@ -115,14 +115,8 @@ impl fmt::Display for FkError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             FkError::NonFinite => write!(f, "forward kinematics: non-finite leg lengths or guess"),
-            FkError::Singular { iterations } => write!(
-                f,
-                "forward kinematics: singular Jacobian after {iterations} iterations"
-            ),
-            FkError::NotConverged {
-                iterations,
-                residual_m,
-            } => write!(
+            FkError::Singular { iterations } => write!(f, "forward kinematics: singular Jacobian after {iterations} iterations"),
+            FkError::NotConverged { iterations, residual_m } => write!(
                 f,
                 "forward kinematics: no convergence after {iterations} iterations (residual {residual_m:e} m)"
             ),
@@ -140,21 +134,12 @@ impl From<FkError> for crate::error::Error {
 
 /// Forward kinematics with the default options: the pose whose legs have `lengths`, by
 /// Newton-Raphson on the analytic leg Jacobian from `guess` (the previous pose, or neutral).
-pub fn forward_kinematics(
-    g: &Geometry,
-    lengths: &[f64; LEGS],
-    guess: &Pose,
-) -> Result<FkSolution, FkError> {
+pub fn forward_kinematics(g: &Geometry, lengths: &[f64; LEGS], guess: &Pose) -> Result<FkSolution, FkError> {
     forward_kinematics_with(g, lengths, guess, FkOptions::default())
 }
 
 /// Forward kinematics with explicit options. Does not allocate.
-pub fn forward_kinematics_with(
-    g: &Geometry,
-    lengths: &[f64; LEGS],
-    guess: &Pose,
-    options: FkOptions,
-) -> Result<FkSolution, FkError> {
+pub fn forward_kinematics_with(g: &Geometry, lengths: &[f64; LEGS], guess: &Pose, options: FkOptions) -> Result<FkSolution, FkError> {
     if !guess.is_finite() || lengths.iter().any(|l| !l.is_finite()) {
         return Err(FkError::NonFinite);
     }
@@ -166,10 +151,7 @@ pub fn forward_kinematics_with(
         let r = Vector6::from(std::array::from_fn::<f64, 6, _>(|i| now[i] - lengths[i]));
         let residual_m = r.amax();
         if !residual_m.is_finite() {
-            return Err(FkError::NotConverged {
-                iterations,
-                residual_m,
-            });
+            return Err(FkError::NotConverged { iterations, residual_m });
         }
         if residual_m <= options.tolerance_m {
             return Ok(FkSolution {
@@ -179,10 +161,7 @@ pub fn forward_kinematics_with(
             });
         }
         if iterations >= options.max_iterations {
-            return Err(FkError::NotConverged {
-                iterations,
-                residual_m,
-            });
+            return Err(FkError::NotConverged { iterations, residual_m });
         }
         let j = jacobian(g, &pose);
         let step = j.lu().solve(&r).ok_or(FkError::Singular { iterations })?;

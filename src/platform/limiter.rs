@@ -88,11 +88,8 @@ impl Limiter {
         let (lo, hi) = geometry.usable_range_m();
         let dv = geometry.max_accel_mps2 * dt;
         let v_max = geometry.max_speed_mps;
-        let radius =
-            |j: &[nalgebra::Vector3<f64>; LEGS]| j.iter().map(|v| v.norm()).fold(0.0, f64::max);
-        let translation_bound = geometry.leg_max_m
-            + radius(&geometry.base_joints_m)
-            + radius(&geometry.platform_joints_m);
+        let radius = |j: &[nalgebra::Vector3<f64>; LEGS]| j.iter().map(|v| v.norm()).fold(0.0, f64::max);
+        let translation_bound = geometry.leg_max_m + radius(&geometry.base_joints_m) + radius(&geometry.platform_joints_m);
         let mut l = Limiter {
             geometry,
             dt,
@@ -154,11 +151,7 @@ impl Limiter {
 
     /// Start again at rest at `pose`, pulled back toward neutral if it does not fit.
     pub fn reset_to_pose(&mut self, pose: &Pose) {
-        let pose = if pose.is_finite() {
-            *pose
-        } else {
-            Pose::NEUTRAL
-        };
+        let pose = if pose.is_finite() { *pose } else { Pose::NEUTRAL };
         let (target, _) = self.pull_back(&pose, &leg_lengths(&self.geometry, &pose));
         self.length = leg_lengths(&self.geometry, &target);
         self.pose = target;
@@ -197,9 +190,7 @@ impl Limiter {
         }
         let unit = self.dv * self.dt;
         // F(n) = unit n (n + 1) / 2 is the value at v = n dv; find F(n) <= room < F(n + 1).
-        let mut n = ((1.0 + 8.0 * room / unit).sqrt() * 0.5 - 0.5)
-            .floor()
-            .max(0.0);
+        let mut n = ((1.0 + 8.0 * room / unit).sqrt() * 0.5 - 0.5).floor().max(0.0);
         while unit * (n + 1.0) * (n + 2.0) * 0.5 <= room {
             n += 1.0;
         }
@@ -234,11 +225,7 @@ impl Limiter {
         let a = pose.to_array();
         let mut s_cap: f64 = 1.0;
         for (k, v) in a.iter().enumerate() {
-            let bound = if k < 3 {
-                self.translation_bound
-            } else {
-                std::f64::consts::PI
-            };
+            let bound = if k < 3 { self.translation_bound } else { std::f64::consts::PI };
             if v.abs() > bound {
                 s_cap = s_cap.min(bound / v.abs());
             }
@@ -309,10 +296,7 @@ impl Limiter {
                 if exceeds(vc.abs(), self.v_max * (1.0 + FLAG_TOLERANCE)) {
                     flags[i] |= LegFlags::SPEED;
                 }
-                if exceeds(
-                    (vc - reference_speed[i]).abs(),
-                    self.dv * (1.0 + FLAG_TOLERANCE),
-                ) {
+                if exceeds((vc - reference_speed[i]).abs(), self.dv * (1.0 + FLAG_TOLERANCE)) {
                     flags[i] |= LegFlags::ACCEL;
                 }
                 self.command_speed[i] = vc;
@@ -322,11 +306,7 @@ impl Limiter {
             let (p, s) = self.pull_back(pose, &command);
             pulled = s < 1.0;
             self.pose = p;
-            target = if pulled {
-                leg_lengths(&self.geometry, &p)
-            } else {
-                command
-            };
+            target = if pulled { leg_lengths(&self.geometry, &p) } else { command };
         } else {
             self.command_valid = false;
         }
@@ -339,13 +319,8 @@ impl Limiter {
         };
         for i in 0..LEGS {
             let (l, v, t) = (self.length[i], self.speed[i], target[i]);
-            let ub = self
-                .v_max
-                .min(v + self.dv)
-                .min(self.max_speed_within(self.hi - l));
-            let lb = (-self.v_max)
-                .max(v - self.dv)
-                .max(-self.max_speed_within(l - self.lo));
+            let ub = self.v_max.min(v + self.dv).min(self.max_speed_within(self.hi - l));
+            let lb = (-self.v_max).max(v - self.dv).max(-self.max_speed_within(l - self.lo));
             let want = (t - l) / self.dt;
             let u = (t - self.target[i]) / self.dt;
             let (mut next, changed) = if lb > ub {

@@ -17,6 +17,10 @@ pub fn config() -> Config {
     Config::load(&root().join("config/hexcue.toml")).expect("the shipped config loads")
 }
 
+pub fn geometry() -> hexcue::platform::geometry::Geometry {
+    hexcue::platform::geometry::Geometry::load(&config().geometry).expect("the shipped geometry loads")
+}
+
 pub fn tuning(name: &str, overrides: &[&str]) -> Tuning {
     let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     Tuning::load(name, &config().tuning_dir, &o).unwrap_or_else(|e| panic!("tuning {name}: {e}"))
