@@ -120,6 +120,6 @@ impl Scenario {
     }
 }
 
-/// The scenario built into the binary, so that `hexcue demo` runs on a fresh machine: a 30 s
-/// coordinated turn entry with a modest stall and recovery (generated, see `scenarios/`).
+/// The scenario built into the binary, so that `hexcue demo` runs on a fresh machine: 30 s of
+/// the JSBSim B747 severe stall, through the stall and the pull-out (`scenarios/demo.py`).
 pub const DEMO_SCENARIO_CSV: &str = include_str!("../scenarios/demo.csv");
