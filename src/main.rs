@@ -70,6 +70,74 @@ enum Command {
         #[command(flatten)]
         config: ConfigArg,
     },
+    /// The real-time daemon.
+    Serve {
+        #[command(flatten)]
+        config: ConfigArg,
+        #[command(flatten)]
+        prefix: PrefixArg,
+        /// Engage on the first valid input.
+        #[arg(long)]
+        auto_engage: bool,
+    },
+    /// Talk to a running daemon: engage, park, tuning NAME, reload, status.
+    Ctl {
+        #[command(subcommand)]
+        action: CtlAction,
+        /// Print the response as JSON.
+        #[arg(long, global = true)]
+        json: bool,
+        #[command(flatten)]
+        config: ConfigArg,
+        #[command(flatten)]
+        prefix: PrefixArg,
+    },
+    /// Stand-in flight model: publishes a scenario in real time.
+    FlightModel {
+        /// The scenario CSV (repeatable: flown one after another).
+        #[arg(long, value_name = "CSV", required = true)]
+        scenario: Vec<PathBuf>,
+        /// Start again at the end.
+        #[arg(long = "loop")]
+        looping: bool,
+        /// Stop after this many seconds.
+        #[arg(long, value_name = "S")]
+        seconds: Option<f64>,
+        /// Inject faults for soak rigs: nan=SECONDS,absurd=SECONDS,seqback=SECONDS.
+        #[arg(long, value_name = "SPEC", default_value = "")]
+        faults: String,
+        #[command(flatten)]
+        config: ConfigArg,
+        #[command(flatten)]
+        prefix: PrefixArg,
+    },
+    /// Software stand-in for the motion platform hardware.
+    Platform {
+        /// Write the JSON report of what it received here on exit.
+        #[arg(long, value_name = "JSON")]
+        report: Option<PathBuf>,
+        /// Stop after this many seconds (else at SIGINT or SIGTERM).
+        #[arg(long, value_name = "S")]
+        seconds: Option<f64>,
+        #[command(flatten)]
+        config: ConfigArg,
+        #[command(flatten)]
+        prefix: PrefixArg,
+    },
+    /// The daemon, a stand-in flight model and a stand-in platform together, on the embedded
+    /// default scenario.
+    Demo {
+        /// Where the plots and the summary go.
+        #[arg(long, value_name = "DIR", default_value = "hexcue-demo")]
+        out: PathBuf,
+        #[command(flatten)]
+        config: ConfigArg,
+    },
+    /// Paired-comparison experiments (Chapter 7).
+    Experiment {
+        #[command(subcommand)]
+        action: ExperimentAction,
+    },
     /// The stall-buffet signal alone (Section 7.1.2), as CSV t_s, az_mps2, scale.
     Buffet {
         #[arg(long, value_name = "A", allow_hyphen_values = true)]
@@ -83,6 +151,68 @@ enum Command {
         #[arg(long, value_name = "CSV")]
         out: PathBuf,
     },
+}
+
+#[derive(clap::Args, Clone)]
+struct PrefixArg {
+    /// The iceoryx2 service prefix (overrides the config's).
+    #[arg(long, value_name = "NAME")]
+    prefix: Option<String>,
+}
+
+impl PrefixArg {
+    fn resolve(&self, config: &Config) -> String {
+        self.prefix.clone().unwrap_or_else(|| config.prefix.clone())
+    }
+}
+
+#[derive(Subcommand)]
+enum CtlAction {
+    /// Move from park to neutral and start cueing.
+    Engage,
+    /// Wash out and park.
+    Park,
+    /// Switch to the tuning NAME (blended while running).
+    Tuning { name: String },
+    /// Re-read and validate the tuning directory.
+    Reload,
+    /// State, tuning, ticks, overruns.
+    Status,
+}
+
+#[derive(Subcommand)]
+enum ExperimentAction {
+    /// Fly a plan with a pilot: tunings set through the control service, verdicts recorded.
+    Run {
+        #[arg(long, value_name = "FILE")]
+        plan: PathBuf,
+        #[arg(long, value_name = "ID")]
+        pilot: String,
+        #[arg(long, value_name = "CSV")]
+        results: PathBuf,
+        #[command(flatten)]
+        config: ConfigArg,
+        #[command(flatten)]
+        prefix: PrefixArg,
+    },
+    /// The Section 7.2 analysis of recorded verdicts.
+    Analyze {
+        #[arg(long, value_name = "CSV")]
+        results: PathBuf,
+        #[arg(long)]
+        json: bool,
+        /// Draw the scores (like Figure 7.18) to this PNG.
+        #[arg(long, value_name = "PNG")]
+        plot: Option<PathBuf>,
+    },
+}
+
+fn stop_flag() -> Result<std::sync::Arc<std::sync::atomic::AtomicBool>> {
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let s = stop.clone();
+    ctrlc::set_handler(move || s.store(true, std::sync::atomic::Ordering::SeqCst))
+        .map_err(|e| Error::runtime(format!("cannot install the signal handler: {e}")))?;
+    Ok(stop)
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -131,6 +261,116 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
+        Command::Serve {
+            config,
+            prefix,
+            auto_engage,
+        } => {
+            let config = config.load()?;
+            let options = hexcue::daemon::ServeOptions {
+                prefix: prefix.resolve(&config),
+                auto_engage,
+            };
+            hexcue::daemon::serve(&config, &options)
+        }
+        Command::Ctl {
+            action,
+            json,
+            config,
+            prefix,
+        } => {
+            let config = config.load()?;
+            let mut client = hexcue::ctl::ControlClient::connect(&prefix.resolve(&config))?;
+            let response = match action {
+                CtlAction::Engage => client.engage()?,
+                CtlAction::Park => client.park()?,
+                CtlAction::Tuning { name } => client.set_tuning(&name)?,
+                CtlAction::Reload => client.reload()?,
+                CtlAction::Status => client.status()?,
+            };
+            if json {
+                println!("{}", hexcue::ctl::response_json(&response));
+            } else {
+                println!("{}", hexcue::ctl::response_text(&response));
+            }
+            if response.accepted == 1 {
+                Ok(())
+            } else {
+                std::process::exit(3);
+            }
+        }
+        Command::FlightModel {
+            scenario,
+            looping,
+            seconds,
+            faults,
+            config,
+            prefix,
+        } => {
+            let config = config.load()?;
+            let faults = hexcue::standin::flight_model::Faults::parse(&faults)?;
+            let scenarios = scenario
+                .iter()
+                .map(|p| Scenario::load(p))
+                .collect::<std::result::Result<Vec<_>, _>>()?;
+            let stop = stop_flag()?;
+            let stats = hexcue::standin::flight_model::run(&prefix.resolve(&config), &scenarios, looping, seconds, faults, &stop)?;
+            println!("{}", stats.to_json());
+            Ok(())
+        }
+        Command::Platform {
+            report,
+            seconds,
+            config,
+            prefix,
+        } => {
+            let config = config.load()?;
+            let geometry = Geometry::load(&config.geometry)?;
+            let stop = stop_flag()?;
+            let r = hexcue::standin::platform::run(&prefix.resolve(&config), &geometry, seconds, &stop)?;
+            let text = serde_json::to_string_pretty(&r).map_err(|e| Error::runtime(e.to_string()))?;
+            match report {
+                Some(path) => std::fs::write(&path, text + "\n").map_err(|e| hexcue::error::io_error(&path, e))?,
+                None => println!("{text}"),
+            }
+            Ok(())
+        }
+        Command::Demo { out, config } => {
+            let path = config.config.clone().unwrap_or_else(default_config_path);
+            hexcue::demo::run(&path, &out).map(|_| ())
+        }
+        Command::Experiment { action } => match action {
+            ExperimentAction::Analyze { results, json, plot } => {
+                let report = hexcue::experiment::analyze_file(&results)?;
+                if json {
+                    println!("{}", report.to_json());
+                } else {
+                    print!("{}", report.to_text());
+                }
+                if let Some(png) = plot {
+                    hexcue::experiment::plot_scores(&report, &png)?;
+                }
+                Ok(())
+            }
+            ExperimentAction::Run {
+                plan,
+                pilot,
+                results,
+                config,
+                prefix,
+            } => {
+                let config = config.load()?;
+                let plan = hexcue::experiment::Plan::load(&plan)?;
+                let mut control = hexcue::ctl::ControlClient::connect(&prefix.resolve(&config))?;
+                let stdin = std::io::stdin();
+                let mut input = stdin.lock();
+                let mut output = std::io::stdout();
+                let mut operator = hexcue::experiment::Operator::new(&mut input, &mut output);
+                let summary = hexcue::experiment::run_plan(&plan, &pilot, &results, &mut control, &mut operator)?;
+                eprintln!("{summary:?}");
+                Ok(())
+            }
+        },
         Command::Buffet {
             alpha_deg,
             flap_deg,

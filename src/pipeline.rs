@@ -254,13 +254,13 @@ impl Cueing {
         }
     }
 
-    /// Back to neutral: MDA states and parameters, buffet, the held sample.
+    /// Back to neutral: MDA states and parameters, buffet, perception statistics. The last good
+    /// sample is kept: it is still the aircraft's state.
     pub fn reset(&mut self) {
         self.motion.reset();
         if let Some(b) = &mut self.buffet {
             b.reset();
         }
-        self.held = AircraftSample::neutral();
         self.perception = PerceptionStats::default();
     }
 

@@ -1,0 +1,136 @@
+//! `hexcue ctl`: talk to a running daemon through its control service.
+
+use std::time::{Duration, Instant};
+
+use serde_json::json;
+
+use crate::error::Error;
+use crate::protocol::{command, fixed_str, read_str, ControlRequest, ControlResponse, DaemonState};
+use crate::transport::{self, ControlService, Ipc};
+
+/// A client of `PREFIX/control`.
+pub struct ControlClient {
+    client: iceoryx2::port::client::Client<Ipc, ControlRequest, (), ControlResponse, ()>,
+    _service: ControlService,
+    _node: iceoryx2::node::Node<Ipc>,
+    next_id: u64,
+}
+
+impl ControlClient {
+    pub fn connect(prefix: &str) -> Result<Self, Error> {
+        let node = transport::node("hexcue-ctl")?;
+        let service = transport::control(&node, prefix)?;
+        let client = service
+            .client_builder()
+            .create()
+            .map_err(|e| Error::runtime(format!("iceoryx2: control client: {e:?}")))?;
+        Ok(Self {
+            client,
+            _service: service,
+            _node: node,
+            next_id: std::process::id() as u64 * 1_000_000,
+        })
+    }
+
+    /// Send one request and wait up to `timeout` for the answer.
+    pub fn request(&mut self, cmd: u32, tuning: &str, timeout: Duration) -> Result<ControlResponse, Error> {
+        self.next_id += 1;
+        let request = ControlRequest {
+            request_id: self.next_id,
+            command: cmd,
+            _reserved: 0,
+            tuning: fixed_str(tuning),
+        };
+        let pending = self
+            .client
+            .send_copy(request)
+            .map_err(|e| Error::runtime(format!("cannot reach the daemon: {e:?}")))?;
+        let start = Instant::now();
+        loop {
+            match pending.receive() {
+                Ok(Some(r)) => return Ok(*r.payload()),
+                Ok(None) => {}
+                Err(e) => return Err(Error::runtime(format!("control: {e:?}"))),
+            }
+            if start.elapsed() > timeout {
+                return Err(Error::runtime(format!(
+                    "no answer from the daemon within {} s (is `hexcue serve` running on this prefix?)",
+                    timeout.as_secs_f64()
+                )));
+            }
+            std::thread::sleep(Duration::from_micros(200));
+        }
+    }
+
+    pub fn engage(&mut self) -> Result<ControlResponse, Error> {
+        self.request(command::ENGAGE, "", Duration::from_secs(2))
+    }
+    pub fn park(&mut self) -> Result<ControlResponse, Error> {
+        self.request(command::PARK, "", Duration::from_secs(2))
+    }
+    pub fn set_tuning(&mut self, name: &str) -> Result<ControlResponse, Error> {
+        self.request(command::SET_TUNING, name, Duration::from_secs(2))
+    }
+    pub fn reload(&mut self) -> Result<ControlResponse, Error> {
+        self.request(command::RELOAD, "", Duration::from_secs(10))
+    }
+    pub fn status(&mut self) -> Result<ControlResponse, Error> {
+        self.request(command::STATUS, "", Duration::from_secs(2))
+    }
+}
+
+/// A response as JSON, for scripts.
+pub fn response_json(r: &ControlResponse) -> serde_json::Value {
+    json!({
+        "accepted": r.accepted == 1,
+        "message": read_str(&r.message),
+        "state": DaemonState::from_u32(r.state).map_or("unknown", |s| s.name()),
+        "tuning": read_str(&r.tuning),
+        "next_tuning": read_str(&r.next_tuning),
+        "tick_count": r.tick_count,
+        "overruns": r.overruns,
+        "tunings_loaded": r.tunings_loaded,
+        "status_flags": r.status_flags,
+    })
+}
+
+/// A response as one line of text.
+pub fn response_text(r: &ControlResponse) -> String {
+    let state = DaemonState::from_u32(r.state).map_or("unknown", |s| s.name());
+    let mut s = format!(
+        "{}: {} (state {state}, tuning {}",
+        if r.accepted == 1 { "accepted" } else { "REFUSED" },
+        read_str(&r.message),
+        read_str(&r.tuning)
+    );
+    if r.next_tuning[0] != 0 {
+        s += &format!(" -> {}", read_str(&r.next_tuning));
+    }
+    s += &format!(", {} ticks, {} overruns)", r.tick_count, r.overruns);
+    s
+}
+
+/// The experiment runner's view of the daemon.
+impl crate::experiment::MotionControl for ControlClient {
+    fn set_tuning(&mut self, name: &str) -> Result<(), Error> {
+        refused_is_error(ControlClient::set_tuning(self, name)?)
+    }
+    fn engage(&mut self) -> Result<(), Error> {
+        refused_is_error(ControlClient::engage(self)?)
+    }
+    fn park(&mut self) -> Result<(), Error> {
+        refused_is_error(ControlClient::park(self)?)
+    }
+}
+
+fn refused_is_error(r: ControlResponse) -> Result<(), Error> {
+    if r.accepted == 1 {
+        Ok(())
+    } else {
+        // Keep the tuning name out of this message: the pilot may see the operator's screen.
+        Err(Error::runtime(format!(
+            "the daemon refused (state {})",
+            DaemonState::from_u32(r.state).map_or("unknown", |s| s.name())
+        )))
+    }
+}

@@ -1,0 +1,360 @@
+//! `hexcue serve`: the real-time daemon.
+//!
+//! Three threads. The loop ([`rt_loop`]) owns the pipeline and ticks at 180 Hz on absolute
+//! deadlines; it talks to the others through atomics only ([`crate::handover`]). The control
+//! thread serves `PREFIX/control`, builds new tunings off the loop and drops retired ones. The
+//! main thread waits for signals and, with systemd, tells it READY and feeds its watchdog while
+//! the loop ticks healthily.
+
+pub mod control;
+pub mod core;
+
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+
+use tracing::{info, warn};
+
+use crate::config::{Config, LoopConfig};
+use crate::error::{Error, InputError};
+use crate::handover::{Mailbox, SeqLock, Slot};
+use crate::pipeline::Motion;
+use crate::platform::geometry::Geometry;
+use crate::protocol::{command, ActuatorCommand, AircraftState, Telemetry};
+use crate::rt::{self, Histogram};
+use crate::transport;
+use crate::tuning::{self, Tuning};
+use crate::validate::AircraftSample;
+use core::{answer, CoreSettings, MotionCore};
+
+/// What the loop publishes about itself for the other threads.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[repr(C)]
+pub struct Snapshot {
+    pub state: u32,
+    pub status_flags: u32,
+    pub tick_count: u64,
+    pub overruns: u64,
+    pub tuning: [u8; 32],
+    pub next_tuning: [u8; 32],
+    pub transition_progress: f64,
+    pub last_tick_ns: u64,
+}
+
+/// Everything the threads share; all of it lock-free.
+#[derive(Debug, Default)]
+pub struct Shared {
+    pub mailbox: Mailbox,
+    /// A new tuning for the loop.
+    pub incoming: Slot<Motion>,
+    /// Motions the loop is done with, for the control thread to drop.
+    pub retired: Slot<Motion>,
+    pub snapshot: SeqLock<Snapshot>,
+    pub shutdown: AtomicBool,
+    /// The loop has left; the control thread may stop.
+    pub loop_done: AtomicBool,
+    /// CLOCK_MONOTONIC of the last tick that ran on time.
+    pub healthy_ns: AtomicU64,
+}
+
+impl Default for SeqLock<Snapshot> {
+    fn default() -> Self {
+        SeqLock::new(Snapshot::default())
+    }
+}
+
+/// The daemon's options from the command line.
+#[derive(Debug, Clone)]
+pub struct ServeOptions {
+    pub prefix: String,
+    pub auto_engage: bool,
+}
+
+/// Load and check everything before any thread starts: a bad file is refused here (exit 2).
+pub fn prepare(config: &Config) -> Result<(BTreeMap<String, Tuning>, Geometry), Error> {
+    let tunings = tuning::load_dir(&config.tuning_dir)?;
+    let geometry = Geometry::load(&config.geometry)?;
+    if !tunings.contains_key(&config.default_tuning) {
+        return Err(InputError::new(
+            config.source.display().to_string(),
+            format!("no tuning \"{}\" in {}", config.default_tuning, config.tuning_dir.display()),
+        )
+        .field("paths.default_tuning")
+        .into());
+    }
+    Ok((tunings, geometry))
+}
+
+/// Run the daemon until SIGINT or SIGTERM has parked the platform.
+pub fn serve(config: &Config, options: &ServeOptions) -> Result<(), Error> {
+    let (tunings, geometry) = prepare(config)?;
+    let shared = Arc::new(Shared::default());
+    {
+        let shared = shared.clone();
+        ctrlc::set_handler(move || shared.shutdown.store(true, Ordering::SeqCst))
+            .map_err(|e| Error::runtime(format!("cannot install the signal handler: {e}")))?;
+    }
+    let first = Box::new(Motion::new(&tunings[&config.default_tuning], config, 1.0 / config.loop_.rate_hz));
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel::<Result<(), Error>>();
+    let rt_thread = {
+        let (config, shared, options, ready_tx) = (config.clone(), shared.clone(), options.clone(), ready_tx.clone());
+        std::thread::Builder::new()
+            .name("hexcue-rt".into())
+            .spawn(move || rt_loop(&config, &options, geometry, first, &shared, ready_tx))
+            .map_err(|e| Error::runtime(format!("cannot start the loop thread: {e}")))?
+    };
+    let control_thread = {
+        let (config, shared, prefix) = (config.clone(), shared.clone(), options.prefix.clone());
+        std::thread::Builder::new()
+            .name("hexcue-control".into())
+            .spawn(move || control::serve_control(&config, &prefix, tunings, &shared, ready_tx))
+            .map_err(|e| Error::runtime(format!("cannot start the control thread: {e}")))?
+    };
+    for _ in 0..2 {
+        match ready_rx.recv() {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => {
+                shared.shutdown.store(true, Ordering::SeqCst);
+                shared.loop_done.store(true, Ordering::SeqCst);
+                return Err(e);
+            }
+            Err(_) => return Err(Error::runtime("a daemon thread died while starting")),
+        }
+    }
+    info!(prefix = %options.prefix, tuning = %config.default_tuning, "hexcue serving");
+    let notifier = crate::systemd::Notifier::from_env();
+    notifier.ready();
+    let period = rt::period_ns(config.loop_.rate_hz);
+    while !shared.loop_done.load(Ordering::SeqCst) {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        // Feed the watchdog only while the loop ticks on time.
+        let last = shared.healthy_ns.load(Ordering::Acquire);
+        if rt::now_ns().saturating_sub(last) < 20 * period {
+            notifier.watchdog();
+        }
+    }
+    notifier.stopping();
+    let rt_result = rt_thread.join().map_err(|_| Error::runtime("the loop thread panicked"))?;
+    let control_result = control_thread.join().map_err(|_| Error::runtime("the control thread panicked"))?;
+    rt_result?;
+    control_result?;
+    info!("parked; exiting");
+    Ok(())
+}
+
+fn apply_realtime(l: &LoopConfig) {
+    if l.lock_memory {
+        if let Err(e) = rt::lock_memory() {
+            warn!("mlockall refused ({e}); running without locked memory");
+        }
+    }
+    if l.realtime_priority > 0 {
+        if let Err(e) = rt::set_realtime_priority(l.realtime_priority) {
+            warn!("SCHED_FIFO {} refused ({e}); running at normal priority", l.realtime_priority);
+        }
+    }
+    if !l.cpu_affinity.is_empty() {
+        if let Err(e) = rt::set_affinity(&l.cpu_affinity) {
+            warn!("CPU affinity {:?} refused ({e}); running unpinned", l.cpu_affinity);
+        }
+    }
+}
+
+/// The loop's ports and state: one [`RtLoop::iteration`] is one tick, everything it does
+/// preallocated.
+pub struct RtLoop {
+    pub core: MotionCore,
+    aircraft: iceoryx2::port::subscriber::Subscriber<transport::Ipc, AircraftState, ()>,
+    actuators: iceoryx2::port::publisher::Publisher<transport::Ipc, ActuatorCommand, ()>,
+    telemetry: iceoryx2::port::publisher::Publisher<transport::Ipc, Telemetry, ()>,
+    telemetry_every: u64,
+    telemetry_seq: u64,
+    start_ns: u64,
+    pub compute: Histogram,
+    pub lateness: Histogram,
+    retired: Option<Box<Motion>>,
+    // Kept alive for the ports above.
+    _node: iceoryx2::node::Node<transport::Ipc>,
+}
+
+impl RtLoop {
+    pub fn new(config: &Config, prefix: &str, geometry: Geometry, first: Box<Motion>, auto_engage: bool) -> Result<RtLoop, Error> {
+        let node = transport::node("hexcue-serve")?;
+        let cleaned = transport::cleanup_dead_nodes(&node);
+        if cleaned > 0 {
+            warn!("removed the shared-memory resources of {cleaned} dead process(es)");
+        }
+        let aircraft = transport::subscriber(&transport::aircraft(&node, prefix)?)?;
+        let actuators = transport::publisher(&transport::actuators(&node, prefix)?)?;
+        let telemetry = transport::publisher(&transport::telemetry(&node, prefix)?)?;
+        let start_ns = rt::now_ns();
+        let settings = CoreSettings::from_config(config, auto_engage);
+        let core = MotionCore::new(first, config, geometry, settings, start_ns);
+        Ok(RtLoop {
+            core,
+            aircraft,
+            actuators,
+            telemetry,
+            telemetry_every: (config.loop_.rate_hz / config.loop_.telemetry_rate_hz).round().max(1.0) as u64,
+            telemetry_seq: 0,
+            start_ns,
+            compute: Histogram::default(),
+            lateness: Histogram::default(),
+            retired: None,
+            _node: node,
+        })
+    }
+
+    /// One tick: control, input, pipeline, publish. No allocation, no lock, no I/O but the
+    /// shared-memory ports.
+    pub fn iteration(&mut self, now_ns: u64, overrun: bool, shared: &Shared) {
+        // Control requests, answered within the tick.
+        if let Some((id, cmd)) = shared.mailbox.pending() {
+            let code = match cmd {
+                command::SET_TUNING => match shared.incoming.take() {
+                    Some(next) => match self.core.switch_tuning(next) {
+                        Ok(()) => answer::ACCEPTED,
+                        Err(back) => {
+                            self.retire(back, shared);
+                            answer::REFUSED_TRANSITION
+                        }
+                    },
+                    None => answer::REFUSED_NO_TUNING,
+                },
+                other => self.core.command(other, now_ns),
+            };
+            shared.mailbox.answer(id, code);
+        }
+        if shared.shutdown.load(Ordering::Relaxed) && !self.core.shutting_down() {
+            self.core.request_shutdown();
+        }
+
+        // The newest aircraft sample, if one came.
+        let sample = transport::newest(&self.aircraft).map(|s| {
+            (
+                AircraftSample {
+                    seq: s.seq,
+                    time_s: s.time_s,
+                    specific_force: s.specific_force_mps2.into(),
+                    angular_rate: s.angular_rate_radps.into(),
+                    alpha_rad: s.alpha_rad,
+                    flap_deg: s.flap_deg,
+                },
+                s.publish_monotonic_ns,
+            )
+        });
+        let cmd = self.core.tick(now_ns, sample.as_ref().map(|(s, t)| (s, *t)), overrun);
+        transport::send(&self.actuators, cmd);
+
+        if let Some(m) = self.core.cueing.motion.take_retired() {
+            self.retire(m, shared);
+        }
+        if let Some(m) = self.retired.take() {
+            if let Err(m) = shared.retired.put(m) {
+                self.retired = Some(m);
+            }
+        }
+        if self.core.tick_count % self.telemetry_every == 0 {
+            self.publish_telemetry(now_ns, &cmd);
+        }
+        let motion = &self.core.cueing.motion;
+        shared.snapshot.write(&Snapshot {
+            state: cmd.state,
+            status_flags: cmd.status_flags,
+            tick_count: self.core.tick_count,
+            overruns: self.core.overruns,
+            tuning: motion.active().name,
+            next_tuning: motion.incoming().map_or([0; 32], |m| m.name),
+            transition_progress: motion.transition_progress(),
+            last_tick_ns: now_ns,
+        });
+    }
+
+    fn retire(&mut self, m: Box<Motion>, shared: &Shared) {
+        if let Err(m) = shared.retired.put(m) {
+            // The control thread has not collected the last one yet: keep this one until it has.
+            if self.retired.is_none() {
+                self.retired = Some(m);
+            } else {
+                // Two in flight cannot happen (a switch is refused during another); never drop
+                // on this thread.
+                std::mem::forget(m);
+            }
+        }
+    }
+
+    fn publish_telemetry(&mut self, now_ns: u64, cmd: &ActuatorCommand) {
+        self.telemetry_seq += 1;
+        let c = &self.core;
+        let t = Telemetry {
+            seq: self.telemetry_seq,
+            time_s: now_ns.saturating_sub(self.start_ns) as f64 * 1e-9,
+            tick_count: c.tick_count,
+            compute: self.compute.percentiles(),
+            lateness: self.lateness.percentiles(),
+            overruns: c.overruns,
+            rejected_inputs: c.cueing.validator.rejected_total(),
+            stale_ticks: c.stale_ticks,
+            input_age_s: cmd.input_age_s,
+            state: cmd.state,
+            status_flags: cmd.status_flags,
+            tuning: cmd.tuning,
+            params: c.cueing.motion.params(),
+            perception_error_rms: c.cueing.perception.rms(),
+            perception_error: c.last_cue.perception_error,
+            limited_ticks: c.limited_ticks,
+            pipeline_faults: c.cueing.faults,
+        };
+        transport::send(&self.telemetry, t);
+    }
+}
+
+/// The loop thread: set up, say ready, tick on absolute deadlines until parked for shutdown.
+fn rt_loop(
+    config: &Config,
+    options: &ServeOptions,
+    geometry: Geometry,
+    first: Box<Motion>,
+    shared: &Shared,
+    ready: std::sync::mpsc::Sender<Result<(), Error>>,
+) -> Result<(), Error> {
+    let mut l = match RtLoop::new(config, &options.prefix, geometry, first, options.auto_engage) {
+        Ok(l) => l,
+        Err(e) => {
+            let _ = ready.send(Err(Error::runtime(e.to_string())));
+            shared.loop_done.store(true, Ordering::SeqCst);
+            return Err(e);
+        }
+    };
+    apply_realtime(&config.loop_);
+    let _ = ready.send(Ok(()));
+    drop(ready);
+
+    let period = rt::period_ns(config.loop_.rate_hz);
+    let mut deadline = rt::now_ns() + period;
+    let mut overrun = false;
+    loop {
+        rt::sleep_until(deadline);
+        let wake = rt::now_ns();
+        let late = wake.saturating_sub(deadline);
+        l.lateness.record(late);
+        l.iteration(wake, overrun, shared);
+        let done = rt::now_ns();
+        l.compute.record(done.saturating_sub(wake));
+        if l.core.finished() {
+            break;
+        }
+        // A late tick is counted and skipped, never made up by a burst.
+        deadline += period;
+        overrun = done > deadline;
+        if overrun {
+            let missed = (done - deadline) / period + 1;
+            deadline += missed * period;
+            l.core.skip_ticks(missed);
+        } else {
+            shared.healthy_ns.store(done, Ordering::Release);
+        }
+    }
+    shared.loop_done.store(true, Ordering::SeqCst);
+    Ok(())
+}

@@ -1,0 +1,218 @@
+//! Lock-free handover between the real-time loop and the threads beside it.
+//!
+//! The loop must never wait on a lock another thread can hold, so everything it shares goes
+//! through atomics: a [`Slot`] passes a heap object built elsewhere (a new tuning's MDA) in, or
+//! one to be dropped elsewhere out; a [`SeqLock`] publishes a snapshot that readers copy; a
+//! [`Mailbox`] carries one request and its answer.
+
+use std::sync::atomic::{AtomicPtr, AtomicU64, Ordering};
+
+/// A single-slot exchange of a boxed value: one thread puts, another takes. Neither waits.
+#[derive(Debug)]
+pub struct Slot<T> {
+    ptr: AtomicPtr<T>,
+}
+
+// SAFETY: the slot owns at most one Box<T>, handed between threads whole.
+unsafe impl<T: Send> Send for Slot<T> {}
+unsafe impl<T: Send> Sync for Slot<T> {}
+
+impl<T> Default for Slot<T> {
+    fn default() -> Self {
+        Self {
+            ptr: AtomicPtr::new(std::ptr::null_mut()),
+        }
+    }
+}
+
+impl<T> Slot<T> {
+    /// Put `value` in the slot; if it is occupied, `value` comes back.
+    pub fn put(&self, value: Box<T>) -> Result<(), Box<T>> {
+        let raw = Box::into_raw(value);
+        match self
+            .ptr
+            .compare_exchange(std::ptr::null_mut(), raw, Ordering::AcqRel, Ordering::Acquire)
+        {
+            Ok(_) => Ok(()),
+            // SAFETY: raw came from Box::into_raw just above and was not stored.
+            Err(_) => Err(unsafe { Box::from_raw(raw) }),
+        }
+    }
+
+    /// Take what the slot holds.
+    pub fn take(&self) -> Option<Box<T>> {
+        let raw = self.ptr.swap(std::ptr::null_mut(), Ordering::AcqRel);
+        // SAFETY: a non-null pointer in the slot always came from Box::into_raw in put, and the
+        // swap made this thread its only owner.
+        (!raw.is_null()).then(|| unsafe { Box::from_raw(raw) })
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.ptr.load(Ordering::Acquire).is_null()
+    }
+}
+
+impl<T> Drop for Slot<T> {
+    fn drop(&mut self) {
+        drop(self.take());
+    }
+}
+
+/// A snapshot written by one thread and read by any, without locks: the writer never waits;
+/// a reader retries if it raced a write. `T` is stored as 64-bit atomic words.
+#[derive(Debug)]
+pub struct SeqLock<T: Copy> {
+    seq: AtomicU64,
+    words: Box<[AtomicU64]>,
+    _t: std::marker::PhantomData<T>,
+}
+
+// SAFETY: all access to the words is atomic.
+unsafe impl<T: Copy + Send> Sync for SeqLock<T> {}
+
+impl<T: Copy> SeqLock<T> {
+    const WORDS: usize = std::mem::size_of::<T>().div_ceil(8);
+
+    pub fn new(value: T) -> Self {
+        assert!(std::mem::align_of::<T>() <= 8);
+        let s = Self {
+            seq: AtomicU64::new(0),
+            words: (0..Self::WORDS).map(|_| AtomicU64::new(0)).collect(),
+            _t: std::marker::PhantomData,
+        };
+        s.write(&value);
+        s
+    }
+
+    /// Publish `value` (one writer only).
+    pub fn write(&self, value: &T) {
+        let mut buf = [0u64; 64];
+        assert!(Self::WORDS <= buf.len(), "snapshot too large");
+        // SAFETY: buf is at least size_of::<T>() bytes and 8-aligned; T is Copy.
+        unsafe {
+            std::ptr::copy_nonoverlapping(
+                value as *const T as *const u8,
+                buf.as_mut_ptr() as *mut u8,
+                std::mem::size_of::<T>(),
+            )
+        };
+        self.seq.fetch_add(1, Ordering::AcqRel);
+        for (w, v) in self.words.iter().zip(&buf[..Self::WORDS]) {
+            w.store(*v, Ordering::Relaxed);
+        }
+        self.seq.fetch_add(1, Ordering::Release);
+    }
+
+    /// A consistent copy of the latest value.
+    pub fn read(&self) -> T {
+        let mut buf = [0u64; 64];
+        loop {
+            let before = self.seq.load(Ordering::Acquire);
+            if before % 2 == 1 {
+                std::hint::spin_loop();
+                continue;
+            }
+            for (b, w) in buf.iter_mut().zip(self.words.iter()) {
+                *b = w.load(Ordering::Relaxed);
+            }
+            std::sync::atomic::fence(Ordering::Acquire);
+            if self.seq.load(Ordering::Relaxed) == before {
+                // SAFETY: buf holds the bytes of a T written whole by `write`.
+                return unsafe { std::ptr::read_unaligned(buf.as_ptr() as *const T) };
+            }
+        }
+    }
+}
+
+/// One request and its answer between a control thread and the loop: the requester posts
+/// `(id, command)`; the loop answers `(id, code)` when it has acted.
+#[derive(Debug, Default)]
+pub struct Mailbox {
+    request: AtomicU64,
+    answer: AtomicU64,
+}
+
+impl Mailbox {
+    /// Post a request (`id` > 0, `command` < 256).
+    pub fn post(&self, id: u64, command: u32) {
+        self.request.store((id << 8) | command as u64, Ordering::Release);
+    }
+
+    /// The pending request, if it has not been answered yet.
+    pub fn pending(&self) -> Option<(u64, u32)> {
+        let r = self.request.load(Ordering::Acquire);
+        if r == 0 {
+            return None;
+        }
+        let id = r >> 8;
+        (self.answer.load(Ordering::Acquire) >> 8 != id).then_some((id, (r & 0xff) as u32))
+    }
+
+    /// Answer request `id` with `code`.
+    pub fn answer(&self, id: u64, code: u32) {
+        self.answer.store((id << 8) | code as u64, Ordering::Release);
+    }
+
+    /// The answer to request `id`, if it has come.
+    pub fn answer_to(&self, id: u64) -> Option<u32> {
+        let a = self.answer.load(Ordering::Acquire);
+        (a >> 8 == id).then_some((a & 0xff) as u32)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Arc;
+
+    #[test]
+    fn slot_passes_one_box() {
+        let s = Slot::default();
+        assert!(s.put(Box::new(1)).is_ok());
+        assert_eq!(*s.put(Box::new(2)).unwrap_err(), 2);
+        assert_eq!(*s.take().unwrap(), 1);
+        assert!(s.take().is_none());
+    }
+
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    struct Pair {
+        a: u64,
+        b: u64,
+        c: [u8; 20],
+    }
+
+    #[test]
+    fn seqlock_readers_never_see_a_torn_value() {
+        let lock = Arc::new(SeqLock::new(Pair { a: 0, b: 0, c: [0; 20] }));
+        let writer = {
+            let lock = lock.clone();
+            std::thread::spawn(move || {
+                for i in 1..200_000u64 {
+                    lock.write(&Pair {
+                        a: i,
+                        b: i.wrapping_mul(3),
+                        c: [(i % 251) as u8; 20],
+                    });
+                }
+            })
+        };
+        for _ in 0..200_000 {
+            let p = lock.read();
+            assert_eq!(p.b, p.a.wrapping_mul(3));
+            assert!(p.c.iter().all(|&x| x == (p.a % 251) as u8));
+        }
+        writer.join().unwrap();
+    }
+
+    #[test]
+    fn mailbox_matches_answers_to_requests() {
+        let m = Mailbox::default();
+        assert!(m.pending().is_none());
+        m.post(7, 3);
+        assert_eq!(m.pending(), Some((7, 3)));
+        assert_eq!(m.answer_to(7), None);
+        m.answer(7, 1);
+        assert_eq!(m.answer_to(7), Some(1));
+        assert!(m.pending().is_none());
+    }
+}
