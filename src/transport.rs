@@ -1,6 +1,9 @@
 //! iceoryx2 plumbing shared by every process of the chain: nodes and the four services, opened or
-//! created with the same settings everywhere (the defaults, so clients in other languages that
-//! open with defaults always match).
+//! created with the same settings everywhere. The aircraft and control services keep iceoryx2's
+//! defaults, so a client in another language may create them first; the daemon's outputs
+//! (actuators, telemetry) let a subscriber buffer up to [`SUBSCRIBER_BUFFER`] samples, so that a
+//! platform or recorder that is descheduled for a few ticks loses none. Clients that open them
+//! with defaults still match (an opener's unstated settings are not checked).
 
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -86,10 +89,16 @@ pub fn publisher<T: std::fmt::Debug + ZeroCopySend + Copy>(
     service.publisher_builder().create().map_err(|e| ipc_err("create publisher", e))
 }
 
+/// A subscriber with the largest buffer the service allows.
 pub fn subscriber<T: std::fmt::Debug + ZeroCopySend + Copy>(
     service: &publish_subscribe::PortFactory<Ipc, T, ()>,
 ) -> Result<Subscriber<Ipc, T, ()>, Error> {
-    service.subscriber_builder().create().map_err(|e| ipc_err("create subscriber", e))
+    let size = service.static_config().subscriber_max_buffer_size();
+    service
+        .subscriber_builder()
+        .buffer_size(size)
+        .create()
+        .map_err(|e| ipc_err("create subscriber", e))
 }
 
 /// Publish one value (zero-copy: loaned in shared memory, written in place).

@@ -89,7 +89,10 @@ impl ActuatorDriver for SimulatedActuators {
 #[derive(Debug, Clone)]
 pub struct ReceivedStats {
     pub commands: u64,
+    /// Sequence numbers that never arrived (a gap the daemon did not flag as a skipped tick).
     pub missing_seq: u64,
+    /// Sequence numbers the daemon skipped after a deadline overrun (flagged, by contract).
+    pub skipped_after_overrun: u64,
     pub daemon_restarts: u64,
     pub max_gap_s: f64,
     pub max_leg_speed_mps: f64,
@@ -112,6 +115,7 @@ impl ReceivedStats {
         Self {
             commands: 0,
             missing_seq: 0,
+            skipped_after_overrun: 0,
             daemon_restarts: 0,
             max_gap_s: 0.0,
             max_leg_speed_mps: 0.0,
@@ -160,7 +164,12 @@ impl ReceivedStats {
         // Speed and acceleration of the commanded lengths themselves, tick to tick.
         match self.last {
             Some((seq, prev, prev_speed)) if c.seq > seq && c.seq - seq <= 20 => {
-                self.missing_seq += c.seq - seq - 1;
+                let gap = c.seq - seq - 1;
+                if c.status_flags & crate::protocol::status_flags::DEADLINE_OVERRUN != 0 {
+                    self.skipped_after_overrun += gap;
+                } else {
+                    self.missing_seq += gap;
+                }
                 let span = (c.seq - seq) as f64 * dt;
                 let mut speed = [0.0; LEGS];
                 for i in 0..LEGS {
@@ -171,14 +180,16 @@ impl ReceivedStats {
                 if vmax > g.max_speed_mps * (1.0 + 1e-6) + tol {
                     self.speed_breaches += 1;
                 }
-                if let Some(ps) = prev_speed {
+                // Acceleration over two whole single ticks only: across a skipped tick the
+                // commanded trajectory has a kink of the skip, not of the limiter.
+                if let (Some(ps), 0) = (prev_speed, gap) {
                     let amax = (0..LEGS).map(|i| ((speed[i] - ps[i]) / span).abs()).fold(0.0, f64::max);
                     self.max_leg_accel_mps2 = self.max_leg_accel_mps2.max(amax);
                     if amax > g.max_accel_mps2 * (1.0 + 1e-6) + 1e-3 {
                         self.accel_breaches += 1;
                     }
                 }
-                self.last = Some((c.seq, c.length_m, Some(speed)));
+                self.last = Some((c.seq, c.length_m, (gap == 0).then_some(speed)));
             }
             Some((seq, _, _)) if c.seq <= seq => {
                 // A new daemon counts from 1 again: start a new chain.
@@ -197,6 +208,7 @@ impl ReceivedStats {
         json!({
             "commands": self.commands,
             "missing_seq": self.missing_seq,
+            "skipped_after_overrun": self.skipped_after_overrun,
             "daemon_restarts": self.daemon_restarts,
             "max_gap_s": self.max_gap_s,
             "max_leg_speed_mps": self.max_leg_speed_mps,

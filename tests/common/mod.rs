@@ -67,3 +67,118 @@ pub fn synthetic(name: &str, seconds: f64, f: impl Fn(f64) -> (Vector3<f64>, Vec
         rows,
     }
 }
+
+/// A prefix no other test or process uses.
+pub fn unique_prefix(tag: &str) -> String {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static N: AtomicU32 = AtomicU32::new(0);
+    format!("hexcue-test-{tag}-{}-{}", std::process::id(), N.fetch_add(1, Ordering::SeqCst))
+}
+
+/// The shipped config file.
+pub fn config_path() -> PathBuf {
+    root().join("config/hexcue.toml")
+}
+
+/// A hexcue subcommand with the shipped config and `prefix`, as a process that is stopped when
+/// dropped.
+pub fn spawn(args: &[&str], prefix: &str) -> Child {
+    let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_hexcue"));
+    c.args(args).arg("--config").arg(config_path()).arg("--prefix").arg(prefix);
+    c.stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped());
+    Child(Some(c.spawn().expect("hexcue starts")))
+}
+
+/// A child process killed when dropped, so a failing test leaves nothing running.
+pub struct Child(pub Option<std::process::Child>);
+
+impl Child {
+    pub fn pid(&self) -> i32 {
+        self.0.as_ref().unwrap().id() as i32
+    }
+
+    pub fn signal(&self, sig: i32) {
+        unsafe { libc::kill(self.pid(), sig) };
+    }
+
+    /// Wait for the exit, at most `secs`; the status, and stdout and stderr.
+    pub fn wait(&mut self, secs: f64) -> Option<(std::process::ExitStatus, String, String)> {
+        let start = std::time::Instant::now();
+        let child = self.0.as_mut()?;
+        while start.elapsed().as_secs_f64() < secs {
+            if let Ok(Some(_)) = child.try_wait() {
+                let out = self.0.take().unwrap().wait_with_output().ok()?;
+                return Some((
+                    out.status,
+                    String::from_utf8_lossy(&out.stdout).into_owned(),
+                    String::from_utf8_lossy(&out.stderr).into_owned(),
+                ));
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        None
+    }
+}
+
+impl Drop for Child {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.0.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// Wait until the daemon on `prefix` answers.
+pub fn wait_for_daemon(prefix: &str) {
+    hexcue::demo::wait_for_daemon(prefix, std::time::Duration::from_secs(20)).expect("the daemon answers");
+}
+
+/// Everything one test process saw on a prefix, with CLOCK_MONOTONIC receive times.
+#[derive(Default)]
+pub struct Recording {
+    pub commands: Vec<(u64, hexcue::protocol::ActuatorCommand)>,
+    pub aircraft: Vec<(u64, hexcue::protocol::AircraftState)>,
+    pub telemetry: Vec<(u64, hexcue::protocol::Telemetry)>,
+}
+
+/// Record `prefix` on a thread until the returned flag is set; join for the recording.
+pub fn record(prefix: &str) -> (std::sync::Arc<std::sync::atomic::AtomicBool>, std::thread::JoinHandle<Recording>) {
+    use hexcue::transport;
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+    let handle = {
+        let (stop, prefix) = (stop.clone(), prefix.to_string());
+        std::thread::spawn(move || {
+            let node = transport::node("hexcue-test-recorder").unwrap();
+            let cmds = transport::subscriber(&transport::actuators(&node, &prefix).unwrap()).unwrap();
+            let air = transport::subscriber(&transport::aircraft(&node, &prefix).unwrap()).unwrap();
+            let tel = transport::subscriber(&transport::telemetry(&node, &prefix).unwrap()).unwrap();
+            ready_tx.send(()).unwrap();
+            let mut r = Recording::default();
+            while !stop.load(std::sync::atomic::Ordering::SeqCst) {
+                let now = hexcue::rt::now_ns();
+                while let Ok(Some(s)) = cmds.receive() {
+                    r.commands.push((now, *s.payload()));
+                }
+                while let Ok(Some(s)) = air.receive() {
+                    r.aircraft.push((now, *s.payload()));
+                }
+                while let Ok(Some(s)) = tel.receive() {
+                    r.telemetry.push((now, *s.payload()));
+                }
+                std::thread::sleep(std::time::Duration::from_micros(500));
+            }
+            r
+        })
+    };
+    ready_rx.recv().unwrap();
+    (stop, handle)
+}
+
+pub fn stop_recording(h: (std::sync::Arc<std::sync::atomic::AtomicBool>, std::thread::JoinHandle<Recording>)) -> Recording {
+    h.0.store(true, std::sync::atomic::Ordering::SeqCst);
+    h.1.join().unwrap()
+}
