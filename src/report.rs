@@ -70,9 +70,17 @@ pub fn write_report(scenario_path: &Path, tunings: &[Tuning], config: &Config, o
 }
 
 /// As [`write_report`], with the given fidelity criteria.
-pub fn write_report_with(scenario_path: &Path, tunings: &[Tuning], config: &Config, out_dir: &Path, criteria: &Criteria) -> Result<PathBuf, Error> {
+pub fn write_report_with(
+    scenario_path: &Path,
+    tunings: &[Tuning],
+    config: &Config,
+    out_dir: &Path,
+    criteria: &Criteria,
+) -> Result<PathBuf, Error> {
     if tunings.is_empty() {
-        return Err(InputError::new("command line", "the report needs at least one tuning").field("--tunings").into());
+        return Err(InputError::new("command line", "the report needs at least one tuning")
+            .field("--tunings")
+            .into());
     }
     let scenario = Scenario::load(scenario_path)?;
     std::fs::create_dir_all(out_dir).map_err(|e| io_error(out_dir, e))?;
@@ -95,11 +103,24 @@ pub fn write_report_with(scenario_path: &Path, tunings: &[Tuning], config: &Conf
     let _ = std::fs::remove_dir_all(&tmp);
     let images = images?;
 
-    let html = page(scenario_path, &scenario, tunings, &labels, &runs, &baseline, &adapted, criteria, &images);
+    let html = page(
+        scenario_path,
+        &scenario,
+        tunings,
+        &labels,
+        &runs,
+        &baseline,
+        &adapted,
+        criteria,
+        &images,
+    );
     let path = out_dir.join("report.html");
     std::fs::write(&path, html).map_err(|e| io_error(&path, e))?;
     Ok(path)
 }
+
+/// One quantity of a tick, for a time history.
+type Column = fn(&TickRecord) -> f64;
 
 /// A figure of the page: caption and PNG bytes.
 struct Image {
@@ -134,11 +155,21 @@ fn draw_all(
     if !moving.is_empty() {
         let cases: Vec<fidelity::Case<'_>> = moving.iter().map(|&i| (labels[i].as_str(), &baseline[i])).collect();
         let p = dir.join("sinacori_baseline.png");
-        fidelity::plot_sinacori(&p, "Fidelity of the baseline filters at 1 rad/s (Figures 7.4-7.10)", &cases, criteria)?;
+        fidelity::plot_sinacori(
+            &p,
+            "Fidelity of the baseline filters at 1 rad/s (Figures 7.4-7.10)",
+            &cases,
+            criteria,
+        )?;
         add(p, "Modified Sinacori criteria, baseline filters (before adaptation).".into())?;
         let cases: Vec<fidelity::Case<'_>> = moving.iter().map(|&i| (labels[i].as_str(), &adapted[i])).collect();
         let p = dir.join("sinacori_adapted.png");
-        fidelity::plot_sinacori(&p, "Maximum fidelity during adaptation on this scenario (Figures 7.12-7.17)", &cases, criteria)?;
+        fidelity::plot_sinacori(
+            &p,
+            "Maximum fidelity during adaptation on this scenario (Figures 7.12-7.17)",
+            &cases,
+            criteria,
+        )?;
         add(
             p,
             "Modified Sinacori criteria, the most liberal parameters each channel reached during this replay.".into(),
@@ -148,7 +179,8 @@ fn draw_all(
         fidelity::plot_criteria_3d(&p, "3-D criteria, roll channel, baseline filters (Figure 7.11)", &cases, criteria)?;
         add(
             p,
-            "3-D criteria: false lateral cue (eq. 4.3) against roll gain; solid boundaries at zero phase, dashed at each case's phase.".into(),
+            "3-D criteria: false lateral cue (eq. 4.3) against roll gain; solid boundaries at zero phase, dashed at each case's phase."
+                .into(),
         )?;
     }
     let name = scenario.source.clone();
@@ -159,8 +191,11 @@ fn draw_all(
         }
         v
     };
-    let force_fns: [(fn(&TickRecord) -> f64, fn(&TickRecord) -> f64); 3] =
-        [(|r| r.f_aa.x, |r| r.f_sim.x), (|r| r.f_aa.y, |r| r.f_sim.y), (|r| r.f_aa.z, |r| r.f_sim.z)];
+    let force_fns: [(Column, Column); 3] = [
+        (|r| r.f_aa.x, |r| r.f_sim.x),
+        (|r| r.f_aa.y, |r| r.f_sim.y),
+        (|r| r.f_aa.z, |r| r.f_sim.z),
+    ];
     let panels: Vec<Panel> = ["fx", "fy", "fz"]
         .iter()
         .zip(force_fns)
@@ -169,7 +204,7 @@ fn draw_all(
     let p = dir.join("specific_force.png");
     plots::time_history(&p, &format!("Specific force, aircraft and simulator: {name}"), "time (s)", &panels)?;
     add(p, "Specific force felt in the cab, aircraft (black) against each tuning.".into())?;
-    let rate_fns: [(fn(&TickRecord) -> f64, fn(&TickRecord) -> f64); 3] = [
+    let rate_fns: [(Column, Column); 3] = [
         (|r| r.w_aa.x / DEG, |r| r.w_sim.x / DEG),
         (|r| r.w_aa.y / DEG, |r| r.w_sim.y / DEG),
         (|r| r.w_aa.z / DEG, |r| r.w_sim.z / DEG),
@@ -188,7 +223,12 @@ fn draw_all(
         .map(|(i, run)| Series::new(labels[i].clone(), PALETTE[i % PALETTE.len()], column(run, |r| r.perception_error)))
         .collect();
     let p = dir.join("perception_error.png");
-    plots::time_history(&p, &format!("Perception error ||E|| (eq. 5.1): {name}"), "time (s)", &[Panel::new("||E||", perception)])?;
+    plots::time_history(
+        &p,
+        &format!("Perception error ||E|| (eq. 5.1): {name}"),
+        "time (s)",
+        &[Panel::new("||E||", perception)],
+    )?;
     add(p, "Perception error of each tuning (eq. 5.1).".into())?;
     Ok(out)
 }
@@ -209,7 +249,10 @@ pub fn base64(bytes: &[u8]) -> String {
 }
 
 fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
 }
 
 fn num(v: &Value, digits: usize) -> String {
@@ -264,7 +307,10 @@ fn page(
 ) -> String {
     let mut h = String::new();
     h.push_str("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n");
-    h.push_str(&format!("<title>hexcue report: {}</title>\n", esc(&scenario_path.display().to_string())));
+    h.push_str(&format!(
+        "<title>hexcue report: {}</title>\n",
+        esc(&scenario_path.display().to_string())
+    ));
     h.push_str(
         "<style>body{font-family:sans-serif;margin:2em;max-width:2200px}table{border-collapse:collapse;margin-bottom:1.5em}\
          td,th{border:1px solid #999;padding:4px 8px;text-align:center}th{background:#eee}\
@@ -290,7 +336,12 @@ fn page(
          <b>The region boundaries are read from figures and are approximate.</b></p>\n",
         esc(&criteria.source)
     ));
-    h.push_str(&fidelity_table("Fidelity of the baseline filters (before adaptation)", tunings, labels, baseline));
+    h.push_str(&fidelity_table(
+        "Fidelity of the baseline filters (before adaptation)",
+        tunings,
+        labels,
+        baseline,
+    ));
     h.push_str(&fidelity_table(
         "Maximum fidelity during adaptation on this scenario (most liberal parameters per channel)",
         tunings,
@@ -298,7 +349,9 @@ fn page(
         adapted,
     ));
 
-    h.push_str("<h2>Replay</h2>\n<table>\n<tr><th>case</th><th>tuning</th><th>perception error RMS<br>(eq. 5.2)</th><th>perception error max</th>");
+    h.push_str(
+        "<h2>Replay</h2>\n<table>\n<tr><th>case</th><th>tuning</th><th>perception error RMS<br>(eq. 5.2)</th><th>perception error max</th>",
+    );
     for k in ["x (m)", "y (m)", "z (m)", "roll (deg)", "pitch (deg)", "yaw (deg)"] {
         h.push_str(&format!("<th>max |{k}|</th>"));
     }
@@ -312,7 +365,14 @@ fn page(
             num(&s["perception_error"]["rms"], 3),
             num(&s["perception_error"]["max"], 3)
         ));
-        for (k, d) in [("x_m", 3), ("y_m", 3), ("z_m", 3), ("roll_deg", 2), ("pitch_deg", 2), ("yaw_deg", 2)] {
+        for (k, d) in [
+            ("x_m", 3),
+            ("y_m", 3),
+            ("z_m", 3),
+            ("roll_deg", 2),
+            ("pitch_deg", 2),
+            ("yaw_deg", 2),
+        ] {
             h.push_str(&format!("<td>{}</td>", num(&s["max_abs"][k], d)));
         }
         let flagged = s.get("limit_flag_ticks").and_then(Value::as_u64).unwrap_or(0);

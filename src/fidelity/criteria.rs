@@ -230,7 +230,11 @@ impl Criteria {
         c.source = format!(
             "{} ({}), built in for the rest",
             doc.source,
-            if replaced.is_empty() { "nothing".to_string() } else { replaced.join(", ") }
+            if replaced.is_empty() {
+                "nothing".to_string()
+            } else {
+                replaced.join(", ")
+            }
         );
         Ok(c)
     }
@@ -344,7 +348,13 @@ fn strictly_increasing(t: &TableReader<'_>, key: &str, values: impl Iterator<Ite
         if w[1] <= w[0] {
             return Err(t.error_at(
                 key,
-                format!("{what} must increase strictly from point to point (point {}: {}, point {}: {})", i + 1, w[0], i + 2, w[1]),
+                format!(
+                    "{what} must increase strictly from point to point (point {}: {}, point {}: {})",
+                    i + 1,
+                    w[0],
+                    i + 2,
+                    w[1]
+                ),
             ));
         }
     }
@@ -431,12 +441,18 @@ mod tests {
 
     #[test]
     fn bad_files_are_refused_with_line_and_key() {
-        let e = Criteria::parse("x.toml", "[rotational]\nhigh_medium = [[0.5, 0.0], [0.4, 10.0]]\nmedium_low = [[0.2, 0.0], [1.0, 90.0]]\n")
-            .unwrap_err();
+        let e = Criteria::parse(
+            "x.toml",
+            "[rotational]\nhigh_medium = [[0.5, 0.0], [0.4, 10.0]]\nmedium_low = [[0.2, 0.0], [1.0, 90.0]]\n",
+        )
+        .unwrap_err();
         assert_eq!(e.line, Some(2));
         assert_eq!(e.field.as_deref(), Some("rotational.high_medium"));
-        let e = Criteria::parse("x.toml", "[rotational]\nhigh_medium = [[0.5, 0.0], [1.0, 50.0]]\nmedium_low = [[0.6, 0.0], [1.0, 90.0]]\n")
-            .unwrap_err();
+        let e = Criteria::parse(
+            "x.toml",
+            "[rotational]\nhigh_medium = [[0.5, 0.0], [1.0, 50.0]]\nmedium_low = [[0.6, 0.0], [1.0, 90.0]]\n",
+        )
+        .unwrap_err();
         assert_eq!(e.field.as_deref(), Some("rotational.medium_low"));
         let e = Criteria::parse("x.toml", "[rotation]\n").unwrap_err();
         assert!(e.to_string().contains("unknown key"), "{e}");

@@ -226,7 +226,10 @@ impl FidelityReport {
             self.algorithm.as_str(),
             self.at_rad_s
         ));
-        s.push_str(&format!("{:<8} {:>8} {:>11}  {:<8}  {}\n", "channel", "gain", "phase_deg", "region", "transfer function"));
+        s.push_str(&format!(
+            "{:<8} {:>8} {:>11}  {:<8}  {}\n",
+            "channel", "gain", "phase_deg", "region", "transfer function"
+        ));
         for c in Channel::ALL {
             let r = self.response(c);
             let tf = match c {
@@ -234,7 +237,13 @@ impl FidelityReport {
                 Channel::Surge | Channel::Sway => "k_f (LP + (1 - LP) HP) (eq. 7.1)",
                 Channel::Heave => "k_f HP",
             };
-            let mut line = format!("{:<8} {:>8.4} {:>11.2}  {:<8}  {tf}", c.name(), r.gain, r.phase_deg, self.region(c).as_str());
+            let mut line = format!(
+                "{:<8} {:>8.4} {:>11.2}  {:<8}  {tf}",
+                c.name(),
+                r.gain,
+                r.phase_deg,
+                self.region(c).as_str()
+            );
             if let Parameters::Adapted { chosen_t_s, .. } = &self.parameters {
                 line.push_str(&format!(", chosen at t = {:.3} s", chosen_t_s[c as usize]));
             }
@@ -259,7 +268,10 @@ impl FidelityReport {
             self.false_lateral_cue_at_rad_s,
             self.region_3d_roll.as_str()
         ));
-        s.push_str(&format!("criteria: {} (boundaries read from figures, approximate)\n", self.criteria));
+        s.push_str(&format!(
+            "criteria: {} (boundaries read from figures, approximate)\n",
+            self.criteria
+        ));
         s
     }
 }
@@ -274,13 +286,13 @@ impl std::fmt::Display for FidelityReport {
 pub fn baseline_params(t: &Tuning) -> [f64; 16] {
     let mut p = [0.0; 16];
     if let Some(c) = &t.surge {
-        for i in 0..6 {
-            p[i] = c.params[i].baseline;
+        for (v, a) in p[0..6].iter_mut().zip(&c.params) {
+            *v = a.baseline;
         }
     }
     if let Some(c) = &t.sway {
-        for i in 0..6 {
-            p[6 + i] = c.params[i].baseline;
+        for (v, a) in p[6..12].iter_mut().zip(&c.params) {
+            *v = a.baseline;
         }
     }
     if let Some(h) = &t.heave {
@@ -434,7 +446,7 @@ fn jw(w: f64) -> Complex<f64> {
 pub fn response_at(f: &dyn Fn(Complex<f64>) -> Complex<f64>, w: f64) -> Response {
     let v = f(jw(w));
     let gain = v.norm();
-    if !(gain > 1e-300) || !gain.is_finite() {
+    if gain.is_nan() || gain <= 1e-300 || !gain.is_finite() {
         return Response {
             gain: if gain.is_finite() { gain } else { f64::NAN },
             phase_deg: 0.0,
@@ -582,7 +594,11 @@ fn report_from(t: &Tuning, sets: &[[f64; 16]; 6], criteria: &Criteria, parameter
     }
     let mut translational_highpass = [Response::default(); 3];
     let mut regions_highpass = [Region::Low; 3];
-    let hp_sets = [&sets[Channel::Surge as usize], &sets[Channel::Sway as usize], &sets[Channel::Heave as usize]];
+    let hp_sets = [
+        &sets[Channel::Surge as usize],
+        &sets[Channel::Sway as usize],
+        &sets[Channel::Heave as usize],
+    ];
     for axis in 0..3 {
         let f = highpass_tf(t, axis, hp_sets[axis]);
         let r = response_at(&*f, AT_RAD_S);
@@ -696,7 +712,9 @@ pub fn evaluate_adapted_history(t: &Tuning, history: &[(f64, [f64; 16])], source
 pub fn read_param_history(path: &Path) -> Result<Vec<(f64, [f64; 16])>, Error> {
     let src = path.display().to_string();
     let file = std::fs::File::open(path).map_err(|e| InputError::new(src.clone(), format!("cannot read: {e}")))?;
-    let mut rdr = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(std::io::BufReader::new(file));
+    let mut rdr = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_reader(std::io::BufReader::new(file));
     let headers = rdr
         .headers()
         .map_err(|e| InputError::new(src.clone(), format!("cannot read the header row: {e}")).at_line(1))?
@@ -721,10 +739,11 @@ pub fn read_param_history(path: &Path) -> Result<Vec<(f64, [f64; 16])>, Error> {
         let line = rec.position().map_or(0, |p| p.line() as usize);
         let cell = |i: usize| -> Result<f64, InputError> {
             let raw = rec.get(i).unwrap_or("");
-            raw.parse::<f64>()
-                .ok()
-                .filter(|v| v.is_finite())
-                .ok_or_else(|| InputError::new(src.clone(), format!("not a finite number: \"{raw}\"")).at_line(line).field(&headers[i]))
+            raw.parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| {
+                InputError::new(src.clone(), format!("not a finite number: \"{raw}\""))
+                    .at_line(line)
+                    .field(&headers[i])
+            })
         };
         let t = cell(t_col)?;
         let mut p = [0.0; 16];

@@ -39,7 +39,8 @@ enum Shape {
     Cross,
 }
 
-type Chart<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>;
+type Chart<'a, 'b> =
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>;
 
 /// Draw one marker; with a label, also its legend entry.
 fn draw_marker(chart: &mut Chart<'_, '_>, shape: Shape, at: (f64, f64), color: RGBColor, filled: bool, label: Option<String>) -> R<()> {
@@ -131,10 +132,16 @@ fn sinacori_panel(area: &Area<'_>, caption: &str, x_label: &str, crit: &Sinacori
         .draw()
         .map_err(s)?;
     chart
-        .draw_series(std::iter::once(Polygon::new(region_polygon(&crit.medium_low, x_max), MEDIUM_FILL.filled())))
+        .draw_series(std::iter::once(Polygon::new(
+            region_polygon(&crit.medium_low, x_max),
+            MEDIUM_FILL.filled(),
+        )))
         .map_err(s)?;
     chart
-        .draw_series(std::iter::once(Polygon::new(region_polygon(&crit.high_medium, x_max), HIGH_FILL.filled())))
+        .draw_series(std::iter::once(Polygon::new(
+            region_polygon(&crit.high_medium, x_max),
+            HIGH_FILL.filled(),
+        )))
         .map_err(s)?;
     for b in [&crit.high_medium, &crit.medium_low] {
         chart
@@ -177,7 +184,11 @@ fn sinacori_panel(area: &Area<'_>, caption: &str, x_label: &str, crit: &Sinacori
     if !rotational && !cases.is_empty() {
         let note = "filled: eq. 7.1 (x, y) and k_f HP (z); hollow: k_f HP alone (x, y)";
         chart
-            .draw_series(std::iter::once(Text::new(note, (0.02 * x_max, 0.97 * y_max), (FONT, 12).into_font())))
+            .draw_series(std::iter::once(Text::new(
+                note,
+                (0.02 * x_max, 0.97 * y_max),
+                (FONT, 12).into_font(),
+            )))
             .map_err(s)?;
     }
     if !cases.is_empty() {
@@ -235,7 +246,11 @@ fn clip_curve(c: &[(f64, f64)], k_max: f64) -> Vec<(f64, f64)> {
 /// The 3-D criteria panel: false lateral cue against rotational gain of the roll channel, the
 /// zero-phase boundaries (solid) and those at each case's phase (dashed), points coloured by phase.
 fn criteria_3d_panel(area: &Area<'_>, caption: &str, criteria: &Criteria, cases: &[Case<'_>]) -> R<()> {
-    let max_cue = cases.iter().map(|(_, r)| r.false_lateral_cue).filter(|c| c.is_finite()).fold(6.0_f64, f64::max);
+    let max_cue = cases
+        .iter()
+        .map(|(_, r)| r.false_lateral_cue)
+        .filter(|c| c.is_finite())
+        .fold(6.0_f64, f64::max);
     let x_max = if max_cue > 6.0 { max_cue * 1.05 } else { 6.0 };
     let mut chart = ChartBuilder::on(area)
         .caption(caption, (FONT, 18))
@@ -346,23 +361,53 @@ const CRITERIA_3D_CAPTION: &str = "3-D criteria, roll channel";
 pub fn plot_sinacori(path: &Path, title: &str, cases: &[Case<'_>], criteria: &Criteria) -> Result<(), Error> {
     draw(path, title, (1500, 650), |root| {
         let areas = root.split_evenly((1, 2));
-        sinacori_panel(&areas[0], TRANSLATIONAL_CAPTION, "Translational gain at 1 rad/s", &criteria.translational, cases, false)?;
-        sinacori_panel(&areas[1], ROTATIONAL_CAPTION, "Rotational gain at 1 rad/s", &criteria.rotational, cases, true)
+        sinacori_panel(
+            &areas[0],
+            TRANSLATIONAL_CAPTION,
+            "Translational gain at 1 rad/s",
+            &criteria.translational,
+            cases,
+            false,
+        )?;
+        sinacori_panel(
+            &areas[1],
+            ROTATIONAL_CAPTION,
+            "Rotational gain at 1 rad/s",
+            &criteria.rotational,
+            cases,
+            true,
+        )
     })
 }
 
 /// The 3-D criteria with the roll channel of each case: false lateral cue against rotational
 /// gain, points coloured by phase.
 pub fn plot_criteria_3d(path: &Path, title: &str, cases: &[Case<'_>], criteria: &Criteria) -> Result<(), Error> {
-    draw(path, title, (900, 650), |root| criteria_3d_panel(root, CRITERIA_3D_CAPTION, criteria, cases))
+    draw(path, title, (900, 650), |root| {
+        criteria_3d_panel(root, CRITERIA_3D_CAPTION, criteria, cases)
+    })
 }
 
 /// All three panels in one image (translational, rotational, 3-D).
 pub fn plot_fidelity(path: &Path, title: &str, cases: &[Case<'_>], criteria: &Criteria) -> Result<(), Error> {
     draw(path, title, (2100, 650), |root| {
         let areas = root.split_evenly((1, 3));
-        sinacori_panel(&areas[0], TRANSLATIONAL_CAPTION, "Translational gain at 1 rad/s", &criteria.translational, cases, false)?;
-        sinacori_panel(&areas[1], ROTATIONAL_CAPTION, "Rotational gain at 1 rad/s", &criteria.rotational, cases, true)?;
+        sinacori_panel(
+            &areas[0],
+            TRANSLATIONAL_CAPTION,
+            "Translational gain at 1 rad/s",
+            &criteria.translational,
+            cases,
+            false,
+        )?;
+        sinacori_panel(
+            &areas[1],
+            ROTATIONAL_CAPTION,
+            "Rotational gain at 1 rad/s",
+            &criteria.rotational,
+            cases,
+            true,
+        )?;
         criteria_3d_panel(&areas[2], CRITERIA_3D_CAPTION, criteria, cases)
     })
 }
