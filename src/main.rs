@@ -138,6 +138,39 @@ enum Command {
         #[command(subcommand)]
         action: ExperimentAction,
     },
+    /// Frequency-domain fidelity of a tuning: gain and phase at 1 rad/s, the false lateral cue,
+    /// and the region of every channel (Chapter 4, Section 7.1.3).
+    Fidelity {
+        #[arg(long, value_name = "NAME_OR_FILE")]
+        tuning: String,
+        #[arg(long)]
+        json: bool,
+        /// Judge the most liberal parameters a replay reached while adapting (its motion.csv).
+        #[arg(long, value_name = "DIR")]
+        adapted_from: Option<PathBuf>,
+        /// Region boundaries to use instead of the shipped ones (config/fidelity/*.toml form).
+        #[arg(long, value_name = "FILE")]
+        criteria: Option<PathBuf>,
+        /// Draw the Sinacori and 3-D diagrams to this PNG.
+        #[arg(long, value_name = "PNG")]
+        plot: Option<PathBuf>,
+        #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+        set: Vec<String>,
+        #[command(flatten)]
+        config: ConfigArg,
+    },
+    /// One HTML page comparing tunings on a scenario: fidelity, perception error, excursions.
+    Report {
+        #[arg(long, value_name = "CSV")]
+        scenario: PathBuf,
+        /// Tunings to compare (default: the F, Omega, C and N of the scenario, from its file name sN-...).
+        #[arg(long, value_name = "NAME", num_args = 1..)]
+        tunings: Vec<String>,
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        #[command(flatten)]
+        config: ConfigArg,
+    },
     /// The stall-buffet signal alone (Section 7.1.2), as CSV t_s, az_mps2, scale.
     Buffet {
         #[arg(long, value_name = "A", allow_hyphen_values = true)]
@@ -371,6 +404,35 @@ fn run(cli: Cli) -> Result<()> {
                 Ok(())
             }
         },
+        Command::Fidelity { tuning, json, adapted_from, criteria, plot, set, config } => {
+            let config = config.load()?;
+            let tuning = Tuning::load(&tuning, &config.tuning_dir, &set)?;
+            let criteria = match &criteria {
+                Some(p) => hexcue::fidelity::Criteria::load(p)?,
+                None => hexcue::fidelity::Criteria::builtin(),
+            };
+            let report = match &adapted_from {
+                Some(dir) => hexcue::fidelity::evaluate_adapted_with(&tuning, dir, &criteria)?,
+                None => hexcue::fidelity::evaluate_with(&tuning, &criteria),
+            };
+            if json {
+                println!("{}", serde_json::to_string_pretty(&report.to_json()).map_err(|e| Error::runtime(e.to_string()))?);
+            } else {
+                print!("{}", report.to_text());
+            }
+            if let Some(png) = plot {
+                hexcue::fidelity::plot_fidelity(&png, &format!("Fidelity of {}", tuning.name), &[(tuning.name.as_str(), &report)], &criteria)?;
+            }
+            Ok(())
+        }
+        Command::Report { scenario, tunings, out, config } => {
+            let config = config.load()?;
+            let names = if tunings.is_empty() { default_report_tunings(&scenario)? } else { tunings };
+            let loaded = names.iter().map(|n| Tuning::load(n, &config.tuning_dir, &[])).collect::<std::result::Result<Vec<_>, _>>()?;
+            let page = hexcue::report::write_report(&scenario, &loaded, &config, &out)?;
+            println!("{}", page.display());
+            Ok(())
+        }
         Command::Buffet {
             alpha_deg,
             flap_deg,
@@ -378,6 +440,16 @@ fn run(cli: Cli) -> Result<()> {
             seed,
             out,
         } => hexcue::buffet::write_csv(&out, alpha_deg, flap_deg, seconds, seed),
+    }
+}
+
+/// The F, Omega, C and N tunings of a thesis scenario file (`sN-...csv`).
+fn default_report_tunings(scenario: &std::path::Path) -> Result<Vec<String>> {
+    let stem = scenario.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let k = stem.strip_prefix('s').and_then(|r| r.chars().next()).and_then(|c| c.to_digit(10)).filter(|k| (1..=6).contains(k));
+    match k {
+        Some(k) => Ok(hexcue::report::scenario_tunings(k as u8)),
+        None => Err(hexcue::error::InputError::new("command line", format!("{stem} is not a thesis scenario (s1-... to s6-...): name the tunings")).field("--tunings").into()),
     }
 }
 
