@@ -216,3 +216,100 @@ mod tests {
         assert!(m.pending().is_none());
     }
 }
+
+/// A single-producer single-consumer ring of `Copy` values: the producer never waits (a full ring
+/// refuses the value and counts it), the consumer takes them in order.
+#[derive(Debug)]
+pub struct Ring<T: Copy> {
+    slots: Box<[std::cell::UnsafeCell<std::mem::MaybeUninit<T>>]>,
+    head: AtomicU64,
+    tail: AtomicU64,
+    /// Values refused because the ring was full.
+    pub overflows: AtomicU64,
+}
+
+// SAFETY: one producer writes a slot before publishing it with `tail`; one consumer reads it
+// before releasing it with `head`. No slot is accessed by both at once.
+unsafe impl<T: Copy + Send> Sync for Ring<T> {}
+unsafe impl<T: Copy + Send> Send for Ring<T> {}
+
+impl<T: Copy> Ring<T> {
+    pub fn new(capacity: usize) -> Self {
+        Self {
+            slots: (0..capacity)
+                .map(|_| std::cell::UnsafeCell::new(std::mem::MaybeUninit::uninit()))
+                .collect(),
+            head: AtomicU64::new(0),
+            tail: AtomicU64::new(0),
+            overflows: AtomicU64::new(0),
+        }
+    }
+
+    /// Producer: append `value`; false (and counted) if the ring is full.
+    pub fn push(&self, value: T) -> bool {
+        let tail = self.tail.load(Ordering::Relaxed);
+        let head = self.head.load(Ordering::Acquire);
+        if tail - head >= self.slots.len() as u64 {
+            self.overflows.fetch_add(1, Ordering::Relaxed);
+            return false;
+        }
+        let slot = &self.slots[(tail % self.slots.len() as u64) as usize];
+        // SAFETY: the slot at tail is free (tail - head < capacity) and only the producer writes.
+        unsafe { (*slot.get()).write(value) };
+        self.tail.store(tail + 1, Ordering::Release);
+        true
+    }
+
+    /// Consumer: the oldest value, if any.
+    pub fn pop(&self) -> Option<T> {
+        let head = self.head.load(Ordering::Relaxed);
+        let tail = self.tail.load(Ordering::Acquire);
+        if head == tail {
+            return None;
+        }
+        let slot = &self.slots[(head % self.slots.len() as u64) as usize];
+        // SAFETY: the producer published this slot (head < tail) and will not touch it until
+        // head moves past it.
+        let value = unsafe { (*slot.get()).assume_init_read() };
+        self.head.store(head + 1, Ordering::Release);
+        Some(value)
+    }
+}
+
+#[cfg(test)]
+mod ring_tests {
+    use super::Ring;
+    use std::sync::Arc;
+
+    #[test]
+    fn ring_keeps_order_across_threads_and_refuses_when_full() {
+        let r = Ring::new(4);
+        for i in 0..4u64 {
+            assert!(r.push(i));
+        }
+        assert!(!r.push(9));
+        assert_eq!(r.overflows.load(std::sync::atomic::Ordering::Relaxed), 1);
+        assert_eq!(r.pop(), Some(0));
+
+        let r = Arc::new(Ring::new(64));
+        let producer = {
+            let r = r.clone();
+            std::thread::spawn(move || {
+                let mut i = 0u64;
+                while i < 100_000 {
+                    if r.push(i) {
+                        i += 1;
+                    }
+                }
+            })
+        };
+        let mut next = 0u64;
+        while next < 100_000 {
+            if let Some(v) = r.pop() {
+                assert_eq!(v, next);
+                next += 1;
+            }
+        }
+        producer.join().unwrap();
+    }
+}

@@ -404,7 +404,15 @@ fn run(cli: Cli) -> Result<()> {
                 Ok(())
             }
         },
-        Command::Fidelity { tuning, json, adapted_from, criteria, plot, set, config } => {
+        Command::Fidelity {
+            tuning,
+            json,
+            adapted_from,
+            criteria,
+            plot,
+            set,
+            config,
+        } => {
             let config = config.load()?;
             let tuning = Tuning::load(&tuning, &config.tuning_dir, &set)?;
             let criteria = match &criteria {
@@ -416,19 +424,39 @@ fn run(cli: Cli) -> Result<()> {
                 None => hexcue::fidelity::evaluate_with(&tuning, &criteria),
             };
             if json {
-                println!("{}", serde_json::to_string_pretty(&report.to_json()).map_err(|e| Error::runtime(e.to_string()))?);
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&report.to_json()).map_err(|e| Error::runtime(e.to_string()))?
+                );
             } else {
                 print!("{}", report.to_text());
             }
             if let Some(png) = plot {
-                hexcue::fidelity::plot_fidelity(&png, &format!("Fidelity of {}", tuning.name), &[(tuning.name.as_str(), &report)], &criteria)?;
+                hexcue::fidelity::plot_fidelity(
+                    &png,
+                    &format!("Fidelity of {}", tuning.name),
+                    &[(tuning.name.as_str(), &report)],
+                    &criteria,
+                )?;
             }
             Ok(())
         }
-        Command::Report { scenario, tunings, out, config } => {
+        Command::Report {
+            scenario,
+            tunings,
+            out,
+            config,
+        } => {
             let config = config.load()?;
-            let names = if tunings.is_empty() { default_report_tunings(&scenario)? } else { tunings };
-            let loaded = names.iter().map(|n| Tuning::load(n, &config.tuning_dir, &[])).collect::<std::result::Result<Vec<_>, _>>()?;
+            let names = if tunings.is_empty() {
+                default_report_tunings(&scenario)?
+            } else {
+                tunings
+            };
+            let loaded = names
+                .iter()
+                .map(|n| Tuning::load(n, &config.tuning_dir, &[]))
+                .collect::<std::result::Result<Vec<_>, _>>()?;
             let page = hexcue::report::write_report(&scenario, &loaded, &config, &out)?;
             println!("{}", page.display());
             Ok(())
@@ -446,10 +474,19 @@ fn run(cli: Cli) -> Result<()> {
 /// The F, Omega, C and N tunings of a thesis scenario file (`sN-...csv`).
 fn default_report_tunings(scenario: &std::path::Path) -> Result<Vec<String>> {
     let stem = scenario.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    let k = stem.strip_prefix('s').and_then(|r| r.chars().next()).and_then(|c| c.to_digit(10)).filter(|k| (1..=6).contains(k));
+    let k = stem
+        .strip_prefix('s')
+        .and_then(|r| r.chars().next())
+        .and_then(|c| c.to_digit(10))
+        .filter(|k| (1..=6).contains(k));
     match k {
         Some(k) => Ok(hexcue::report::scenario_tunings(k as u8)),
-        None => Err(hexcue::error::InputError::new("command line", format!("{stem} is not a thesis scenario (s1-... to s6-...): name the tunings")).field("--tunings").into()),
+        None => Err(hexcue::error::InputError::new(
+            "command line",
+            format!("{stem} is not a thesis scenario (s1-... to s6-...): name the tunings"),
+        )
+        .field("--tunings")
+        .into()),
     }
 }
 

@@ -85,7 +85,10 @@ pub fn write_report_with(
     let scenario = Scenario::load(scenario_path)?;
     std::fs::create_dir_all(out_dir).map_err(|e| io_error(out_dir, e))?;
     let geometry = crate::platform::geometry::Geometry::load(&config.geometry)?;
-    let runs: Vec<ReplayRun> = tunings.iter().map(|t| replay::run(t, config, &geometry, &scenario, false)).collect();
+    let runs: Vec<ReplayRun> = tunings
+        .iter()
+        .map(|t| replay::run(t, config, &geometry, &scenario, false))
+        .collect();
     let source = format!("replay of {}", scenario_path.display());
     let baseline: Vec<FidelityReport> = tunings.iter().map(|t| fidelity::evaluate_with(t, criteria)).collect();
     let adapted: Vec<FidelityReport> = tunings

@@ -62,9 +62,13 @@ pub fn aircraft(node: &Node<Ipc>, prefix: &str) -> Result<AircraftService, Error
         .map_err(|e| ipc_err("aircraft service", e))
 }
 
+/// Samples a subscriber of the daemon's outputs may hold: 64 ticks, 0.36 s.
+pub const SUBSCRIBER_BUFFER: usize = 64;
+
 pub fn actuators(node: &Node<Ipc>, prefix: &str) -> Result<ActuatorService, Error> {
     node.service_builder(&name(prefix, ACTUATORS_SERVICE)?)
         .publish_subscribe::<ActuatorCommand>()
+        .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
         .open_or_create()
         .map_err(|e| ipc_err("actuators service", e))
 }
@@ -72,6 +76,7 @@ pub fn actuators(node: &Node<Ipc>, prefix: &str) -> Result<ActuatorService, Erro
 pub fn telemetry(node: &Node<Ipc>, prefix: &str) -> Result<TelemetryService, Error> {
     node.service_builder(&name(prefix, TELEMETRY_SERVICE)?)
         .publish_subscribe::<Telemetry>()
+        .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
         .open_or_create()
         .map_err(|e| ipc_err("telemetry service", e))
 }

@@ -84,8 +84,11 @@ fn the_chain_flies_a_scenario_and_parks_on_sigterm() {
     let mut daemon = spawn(&["serve", "--auto-engage"], &prefix);
     wait_for_daemon(&prefix);
     let mut fm = spawn(&["flight-model", "--scenario", &demo_csv(), "--seconds", "13"], &prefix);
-    let (status, _, err) = fm.wait(40.0).expect("the flight model ends");
+    let (status, out, err) = fm.wait(40.0).expect("the flight model ends");
     assert!(status.success(), "flight model: {err}");
+    let published: u64 = serde_json::from_str::<serde_json::Value>(out.trim()).unwrap()["published"]
+        .as_u64()
+        .unwrap();
     // SIGTERM while running (the input has just gone stale, so it is washing out): parked, exit 0.
     daemon.signal(libc::SIGTERM);
     let (status, _, err) = daemon.wait(20.0).expect("the daemon exits after parking");
@@ -109,8 +112,8 @@ fn the_chain_flies_a_scenario_and_parks_on_sigterm() {
             b.seq
         );
     }
-    // input_seq follows the flight model: never backwards, only seqs it published, close behind.
-    let published: std::collections::BTreeSet<u64> = r.aircraft.iter().map(|(_, a)| a.seq).collect();
+    // input_seq follows the flight model (which numbers its samples 1, 2, 3, ...): never
+    // backwards, only seqs it published, and to its last one.
     let mut last_input = 0;
     let mut fresh_ages = Vec::new();
     for (_, c) in &r.commands {
@@ -120,16 +123,18 @@ fn the_chain_flies_a_scenario_and_parks_on_sigterm() {
             c.input_seq
         );
         last_input = c.input_seq;
-        if c.input_seq > 0 {
-            assert!(published.contains(&c.input_seq), "input_seq {} was never published", c.input_seq);
-        }
+        assert!(
+            c.input_seq <= published,
+            "input_seq {} but only {published} were published",
+            c.input_seq
+        );
         if state(c) == DaemonState::Running && c.status_flags & status_flags::INPUT_STALE == 0 {
             fresh_ages.push(c.input_age_s);
         }
     }
     assert!(
-        last_input as f64 > 12.0 / DT,
-        "the daemon followed the flight model to seq {last_input}"
+        last_input + 2 >= published,
+        "the daemon followed the flight model to seq {last_input} of {published}"
     );
     // Each output is computed from an input no older than one tick (the two clocks are not
     // synchronised: a sample is at most one tick old when the tick takes it; allow scheduling

@@ -268,7 +268,8 @@ fn adapted_from_a_replay_directory() {
     let config = common::config();
     let scenario = hexcue::scenario::Scenario::load(&common::root().join("scenarios/demo.csv")).unwrap();
     let t = common::tuning("s1-omega", &[]);
-    let run = hexcue::replay::run(&t, &config, &scenario, false);
+    let geometry = hexcue::platform::geometry::Geometry::load(&config.geometry).unwrap();
+    let run = hexcue::replay::run(&t, &config, &geometry, &scenario, false);
     let tmp = tempfile::tempdir().unwrap();
     hexcue::replay::write_outputs(tmp.path(), &run, false).unwrap();
     let from_dir = fidelity::evaluate_adapted(&t, tmp.path()).unwrap();

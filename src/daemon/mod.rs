@@ -1,10 +1,12 @@
 //! `hexcue serve`: the real-time daemon.
 //!
-//! Three threads. The loop ([`rt_loop`]) owns the pipeline and ticks at 180 Hz on absolute
-//! deadlines; it talks to the others through atomics only ([`crate::handover`]). The control
-//! thread serves `PREFIX/control`, builds new tunings off the loop and drops retired ones. The
-//! main thread waits for signals and, with systemd, tells it READY and feeds its watchdog while
-//! the loop ticks healthily.
+//! Four threads. The loop ([`rt_loop`]) owns the pipeline and ticks at 180 Hz on absolute
+//! deadlines; it talks to the others through atomics only ([`crate::handover`]). The wire thread
+//! ([`Wire`]) publishes what the loop queues (iceoryx2 0.10 allocates a small shared state for
+//! every loaned sample, so publishing stays off the loop, which wakes it with a futex unpark).
+//! The control thread serves `PREFIX/control`, builds new tunings off the loop and drops retired
+//! ones. The main thread waits for signals and, with systemd, tells it READY and feeds its
+//! watchdog while the loop ticks healthily.
 
 pub mod control;
 pub mod core;
@@ -17,7 +19,7 @@ use tracing::{info, warn};
 
 use crate::config::{Config, LoopConfig};
 use crate::error::{Error, InputError};
-use crate::handover::{Mailbox, SeqLock, Slot};
+use crate::handover::{Mailbox, Ring, SeqLock, Slot};
 use crate::pipeline::Motion;
 use crate::platform::geometry::Geometry;
 use crate::protocol::{command, ActuatorCommand, AircraftState, Telemetry};
@@ -42,8 +44,11 @@ pub struct Snapshot {
 }
 
 /// Everything the threads share; all of it lock-free.
-#[derive(Debug, Default)]
+#[derive(Debug)]
 pub struct Shared {
+    /// Commands and telemetry the loop has computed, for the wire thread to publish.
+    pub commands: Ring<ActuatorCommand>,
+    pub telemetry: Ring<Telemetry>,
     pub mailbox: Mailbox,
     /// A new tuning for the loop.
     pub incoming: Slot<Motion>,
@@ -57,10 +62,84 @@ pub struct Shared {
     pub healthy_ns: AtomicU64,
 }
 
-impl Default for SeqLock<Snapshot> {
+impl Default for Shared {
     fn default() -> Self {
-        SeqLock::new(Snapshot::default())
+        Self {
+            commands: Ring::new(256),
+            telemetry: Ring::new(64),
+            mailbox: Mailbox::default(),
+            incoming: Slot::default(),
+            retired: Slot::default(),
+            snapshot: SeqLock::new(Snapshot::default()),
+            shutdown: AtomicBool::new(false),
+            loop_done: AtomicBool::new(false),
+            healthy_ns: AtomicU64::new(0),
+        }
     }
+}
+
+/// The publishing side of the loop: the actuator and telemetry publishers, on their own thread.
+pub struct Wire {
+    actuators: iceoryx2::port::publisher::Publisher<transport::Ipc, ActuatorCommand, ()>,
+    telemetry: iceoryx2::port::publisher::Publisher<transport::Ipc, Telemetry, ()>,
+    _node: iceoryx2::node::Node<transport::Ipc>,
+    /// Commands the publisher could not send (no free sample).
+    pub failed: u64,
+}
+
+impl Wire {
+    pub fn new(prefix: &str) -> Result<Wire, Error> {
+        let node = transport::node("hexcue-wire")?;
+        let actuators = transport::publisher(&transport::actuators(&node, prefix)?)?;
+        let telemetry = transport::publisher(&transport::telemetry(&node, prefix)?)?;
+        Ok(Wire {
+            actuators,
+            telemetry,
+            _node: node,
+            failed: 0,
+        })
+    }
+
+    /// Publish everything queued, in order; how many commands went out.
+    pub fn pump(&mut self, shared: &Shared) -> usize {
+        let mut sent = 0;
+        while let Some(c) = shared.commands.pop() {
+            if transport::send(&self.actuators, c) {
+                sent += 1;
+            } else {
+                self.failed += 1;
+            }
+        }
+        while let Some(t) = shared.telemetry.pop() {
+            transport::send(&self.telemetry, t);
+        }
+        sent
+    }
+}
+
+/// The wire thread: publish whenever the loop wakes it, until the loop is done and all is out.
+fn wire_loop(prefix: &str, shared: &Shared, ready: std::sync::mpsc::Sender<Result<(), Error>>) -> Result<(), Error> {
+    let mut wire = match Wire::new(prefix) {
+        Ok(w) => w,
+        Err(e) => {
+            let _ = ready.send(Err(Error::runtime(e.to_string())));
+            return Err(e);
+        }
+    };
+    let _ = ready.send(Ok(()));
+    drop(ready);
+    loop {
+        std::thread::park_timeout(std::time::Duration::from_millis(20));
+        wire.pump(shared);
+        if shared.loop_done.load(Ordering::Acquire) {
+            wire.pump(shared);
+            break;
+        }
+    }
+    if wire.failed > 0 {
+        warn!("{} commands could not be published", wire.failed);
+    }
+    Ok(())
 }
 
 /// The daemon's options from the command line.
@@ -96,11 +175,22 @@ pub fn serve(config: &Config, options: &ServeOptions) -> Result<(), Error> {
     }
     let first = Box::new(Motion::new(&tunings[&config.default_tuning], config, 1.0 / config.loop_.rate_hz));
     let (ready_tx, ready_rx) = std::sync::mpsc::channel::<Result<(), Error>>();
+    let wire_thread = {
+        let (shared, prefix, ready_tx, loop_config) = (shared.clone(), options.prefix.clone(), ready_tx.clone(), config.loop_.clone());
+        std::thread::Builder::new()
+            .name("hexcue-wire".into())
+            .spawn(move || {
+                apply_realtime(&loop_config, false);
+                wire_loop(&prefix, &shared, ready_tx)
+            })
+            .map_err(|e| Error::runtime(format!("cannot start the wire thread: {e}")))?
+    };
+    let wake = wire_thread.thread().clone();
     let rt_thread = {
         let (config, shared, options, ready_tx) = (config.clone(), shared.clone(), options.clone(), ready_tx.clone());
         std::thread::Builder::new()
             .name("hexcue-rt".into())
-            .spawn(move || rt_loop(&config, &options, geometry, first, &shared, ready_tx))
+            .spawn(move || rt_loop(&config, &options, geometry, first, &shared, ready_tx, wake))
             .map_err(|e| Error::runtime(format!("cannot start the loop thread: {e}")))?
     };
     let control_thread = {
@@ -110,7 +200,7 @@ pub fn serve(config: &Config, options: &ServeOptions) -> Result<(), Error> {
             .spawn(move || control::serve_control(&config, &prefix, tunings, &shared, ready_tx))
             .map_err(|e| Error::runtime(format!("cannot start the control thread: {e}")))?
     };
-    for _ in 0..2 {
+    for _ in 0..3 {
         match ready_rx.recv() {
             Ok(Ok(())) => {}
             Ok(Err(e)) => {
@@ -135,15 +225,20 @@ pub fn serve(config: &Config, options: &ServeOptions) -> Result<(), Error> {
     }
     notifier.stopping();
     let rt_result = rt_thread.join().map_err(|_| Error::runtime("the loop thread panicked"))?;
+    let wire_result = wire_thread.join().map_err(|_| Error::runtime("the wire thread panicked"))?;
     let control_result = control_thread.join().map_err(|_| Error::runtime("the control thread panicked"))?;
     rt_result?;
+    wire_result?;
     control_result?;
     info!("parked; exiting");
     Ok(())
 }
 
-fn apply_realtime(l: &LoopConfig) {
-    if l.lock_memory {
+/// Real-time settings for the calling thread: the loop's, and the wire thread's (which publishes
+/// right after the loop computes, so it gets the same priority and CPUs). Memory locking is
+/// process-wide and done once, by the loop.
+fn apply_realtime(l: &LoopConfig, lock_memory: bool) {
+    if lock_memory && l.lock_memory {
         if let Err(e) = rt::lock_memory() {
             warn!("mlockall refused ({e}); running without locked memory");
         }
@@ -165,8 +260,8 @@ fn apply_realtime(l: &LoopConfig) {
 pub struct RtLoop {
     pub core: MotionCore,
     aircraft: iceoryx2::port::subscriber::Subscriber<transport::Ipc, AircraftState, ()>,
-    actuators: iceoryx2::port::publisher::Publisher<transport::Ipc, ActuatorCommand, ()>,
-    telemetry: iceoryx2::port::publisher::Publisher<transport::Ipc, Telemetry, ()>,
+    /// Woken after each tick to publish what was queued.
+    wake: Option<std::thread::Thread>,
     telemetry_every: u64,
     telemetry_seq: u64,
     start_ns: u64,
@@ -178,23 +273,28 @@ pub struct RtLoop {
 }
 
 impl RtLoop {
-    pub fn new(config: &Config, prefix: &str, geometry: Geometry, first: Box<Motion>, auto_engage: bool) -> Result<RtLoop, Error> {
+    /// The loop's state and its aircraft subscriber; `wake` is the thread that publishes.
+    pub fn new(
+        config: &Config,
+        prefix: &str,
+        geometry: Geometry,
+        first: Box<Motion>,
+        auto_engage: bool,
+        wake: Option<std::thread::Thread>,
+    ) -> Result<RtLoop, Error> {
         let node = transport::node("hexcue-serve")?;
         let cleaned = transport::cleanup_dead_nodes(&node);
         if cleaned > 0 {
             warn!("removed the shared-memory resources of {cleaned} dead process(es)");
         }
         let aircraft = transport::subscriber(&transport::aircraft(&node, prefix)?)?;
-        let actuators = transport::publisher(&transport::actuators(&node, prefix)?)?;
-        let telemetry = transport::publisher(&transport::telemetry(&node, prefix)?)?;
         let start_ns = rt::now_ns();
         let settings = CoreSettings::from_config(config, auto_engage);
         let core = MotionCore::new(first, config, geometry, settings, start_ns);
         Ok(RtLoop {
             core,
             aircraft,
-            actuators,
-            telemetry,
+            wake,
             telemetry_every: (config.loop_.rate_hz / config.loop_.telemetry_rate_hz).round().max(1.0) as u64,
             telemetry_seq: 0,
             start_ns,
@@ -244,7 +344,7 @@ impl RtLoop {
             )
         });
         let cmd = self.core.tick(now_ns, sample.as_ref().map(|(s, t)| (s, *t)), overrun);
-        transport::send(&self.actuators, cmd);
+        shared.commands.push(cmd);
 
         if let Some(m) = self.core.cueing.motion.take_retired() {
             self.retire(m, shared);
@@ -255,7 +355,10 @@ impl RtLoop {
             }
         }
         if self.core.tick_count % self.telemetry_every == 0 {
-            self.publish_telemetry(now_ns, &cmd);
+            self.publish_telemetry(now_ns, &cmd, shared);
+        }
+        if let Some(w) = &self.wake {
+            w.unpark();
         }
         let motion = &self.core.cueing.motion;
         shared.snapshot.write(&Snapshot {
@@ -283,7 +386,7 @@ impl RtLoop {
         }
     }
 
-    fn publish_telemetry(&mut self, now_ns: u64, cmd: &ActuatorCommand) {
+    fn publish_telemetry(&mut self, now_ns: u64, cmd: &ActuatorCommand, shared: &Shared) {
         self.telemetry_seq += 1;
         let c = &self.core;
         let t = Telemetry {
@@ -305,7 +408,7 @@ impl RtLoop {
             limited_ticks: c.limited_ticks,
             pipeline_faults: c.cueing.faults,
         };
-        transport::send(&self.telemetry, t);
+        shared.telemetry.push(t);
     }
 }
 
@@ -317,8 +420,9 @@ fn rt_loop(
     first: Box<Motion>,
     shared: &Shared,
     ready: std::sync::mpsc::Sender<Result<(), Error>>,
+    wake: std::thread::Thread,
 ) -> Result<(), Error> {
-    let mut l = match RtLoop::new(config, &options.prefix, geometry, first, options.auto_engage) {
+    let mut l = match RtLoop::new(config, &options.prefix, geometry, first, options.auto_engage, Some(wake.clone())) {
         Ok(l) => l,
         Err(e) => {
             let _ = ready.send(Err(Error::runtime(e.to_string())));
@@ -326,7 +430,7 @@ fn rt_loop(
             return Err(e);
         }
     };
-    apply_realtime(&config.loop_);
+    apply_realtime(&config.loop_, true);
     let _ = ready.send(Ok(()));
     drop(ready);
 
@@ -356,5 +460,6 @@ fn rt_loop(
         }
     }
     shared.loop_done.store(true, Ordering::SeqCst);
+    wake.unpark();
     Ok(())
 }
