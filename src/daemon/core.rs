@@ -55,6 +55,9 @@ pub struct CoreSettings {
     pub park_limit_ns: u64,
     pub engage_time_s: f64,
     pub auto_engage: bool,
+    /// Test-only: send the pose's leg lengths straight to the wire, no limiter (see
+    /// [`super::TestHooks`]). Exists so that the soak harness can show it can fail.
+    pub bypass_limiter: bool,
 }
 
 impl CoreSettings {
@@ -65,6 +68,7 @@ impl CoreSettings {
             park_limit_ns: (config.loop_.park_limit_s * 1e9) as u64,
             engage_time_s: config.loop_.engage_time_s,
             auto_engage,
+            bypass_limiter: false,
         }
     }
 }
@@ -318,7 +322,10 @@ impl MotionCore {
         };
 
         // 5. Kinematics and the safety limiter, last before the wire.
-        let legs = self.limiter.apply(&pose);
+        let mut legs = self.limiter.apply(&pose);
+        if self.settings.bypass_limiter {
+            legs = self.unlimited(&pose);
+        }
         if legs.pose.is_finite() {
             self.last_pose = legs.pose;
         }
@@ -361,6 +368,23 @@ impl MotionCore {
             } else {
                 now_ns.saturating_sub(self.input_publish_ns) as f64 * 1e-9
             },
+        }
+    }
+
+    /// The pose's leg lengths as they are, no limiter: the test-only bypass.
+    fn unlimited(&mut self, pose: &Pose) -> LimiterOutput {
+        let g = self.limiter.geometry();
+        let length_m = leg_lengths(g, pose);
+        let previous = self.last_legs.map_or(length_m, |l| l.length_m);
+        let mut speed_mps = [0.0; 6];
+        for i in 0..6 {
+            speed_mps[i] = (length_m[i] - previous[i]) / self.settings.dt_s;
+        }
+        LimiterOutput {
+            length_m,
+            speed_mps,
+            leg_flags: [0; 6],
+            pose: *pose,
         }
     }
 

@@ -149,6 +149,34 @@ pub struct ServeOptions {
     pub auto_engage: bool,
 }
 
+/// Fault injection for the test suite and the soak harness, from the environment at start. Never
+/// set in production: each one logs a warning.
+///
+/// - `HEXCUE_TEST_STALL_LOOP_AFTER_S=S`: after S seconds the loop stops ticking (it sleeps
+///   forever), as a hung loop would; the systemd watchdog must then starve.
+/// - `HEXCUE_TEST_DISABLE_LIMITER=1`: the limiter is bypassed, so a soak can show its verdict fails.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct TestHooks {
+    pub stall_loop_after_s: Option<f64>,
+    pub disable_limiter: bool,
+}
+
+impl TestHooks {
+    pub fn from_env() -> Self {
+        let hooks = Self {
+            stall_loop_after_s: std::env::var("HEXCUE_TEST_STALL_LOOP_AFTER_S").ok().and_then(|v| v.parse().ok()),
+            disable_limiter: std::env::var("HEXCUE_TEST_DISABLE_LIMITER").is_ok_and(|v| v == "1"),
+        };
+        if let Some(s) = hooks.stall_loop_after_s {
+            warn!("TEST HOOK: the loop will stall after {s} s");
+        }
+        if hooks.disable_limiter {
+            warn!("TEST HOOK: the safety limiter is DISABLED");
+        }
+        hooks
+    }
+}
+
 /// Load and check everything before any thread starts: a bad file is refused here (exit 2).
 pub fn prepare(config: &Config) -> Result<(BTreeMap<String, Tuning>, Geometry), Error> {
     let tunings = tuning::load_dir(&config.tuning_dir)?;
@@ -422,6 +450,7 @@ fn rt_loop(
     ready: std::sync::mpsc::Sender<Result<(), Error>>,
     wake: std::thread::Thread,
 ) -> Result<(), Error> {
+    let hooks = TestHooks::from_env();
     let mut l = match RtLoop::new(config, &options.prefix, geometry, first, options.auto_engage, Some(wake.clone())) {
         Ok(l) => l,
         Err(e) => {
@@ -430,6 +459,7 @@ fn rt_loop(
             return Err(e);
         }
     };
+    l.core.settings.bypass_limiter = hooks.disable_limiter;
     apply_realtime(&config.loop_, true);
     let _ = ready.send(Ok(()));
     drop(ready);
@@ -447,6 +477,14 @@ fn rt_loop(
         l.compute.record(done.saturating_sub(wake));
         if l.core.finished() {
             break;
+        }
+        if hooks
+            .stall_loop_after_s
+            .is_some_and(|s| l.core.tick_count as f64 * (period as f64 * 1e-9) > s)
+        {
+            loop {
+                std::thread::sleep(std::time::Duration::from_secs(3600));
+            }
         }
         // A late tick is counted and skipped, never made up by a burst.
         deadline += period;
