@@ -5,7 +5,7 @@ mod common;
 
 use std::time::{Duration, Instant};
 
-use common::{record, spawn, stop_recording, unique_prefix, wait_for_daemon};
+use common::{record, stop_recording, unique_prefix, wait_for_daemon};
 use hexcue::ctl::ControlClient;
 use hexcue::protocol::{read_str, status_flags, DaemonState};
 
