@@ -9,26 +9,6 @@ use hexcue::scenario::{Scenario, DEMO_SCENARIO_CSV};
 use hexcue::tuning::Tuning;
 use nalgebra::Vector3;
 
-fn every_parameter_adapting() -> Vec<String> {
-    let mut o = Vec::new();
-    for ch in ["surge", "sway"] {
-        for i in [1, 2, 4, 5, 7, 8] {
-            o.push(format!("{ch}.G{i}=0.001"));
-            o.push(format!("{ch}.dP{i}=0.01"));
-        }
-        o.push(format!("{ch}.W0=0.1"));
-        o.push(format!("{ch}.W1=0.01"));
-    }
-    for ch in ["heave", "yaw"] {
-        for i in [1, 2] {
-            o.push(format!("{ch}.G{i}=0.001"));
-            o.push(format!("{ch}.dP{i}=0.01"));
-        }
-        o.push(format!("{ch}.W0=0.01"));
-    }
-    o
-}
-
 fn bench(c: &mut Criterion) {
     let cfg = Config::load_default().unwrap();
     let flight = Scenario::parse("demo", DEMO_SCENARIO_CSV).unwrap();
@@ -36,7 +16,7 @@ fn bench(c: &mut Criterion) {
     let cases = [
         (
             "adaptive",
-            Tuning::load("s1-c", &cfg.tuning_dir, &every_parameter_adapting()).unwrap(),
+            Tuning::load("s1-c", &cfg.tuning_dir, &hexcue::bench::every_parameter_adapting()).unwrap(),
         ),
         ("classical", Tuning::load("classical-s1", &cfg.tuning_dir, &[]).unwrap()),
         ("body_frame", Tuning::load("body-frame-s1", &cfg.tuning_dir, &[]).unwrap()),

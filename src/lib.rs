@@ -5,6 +5,7 @@
 //! Appendix B), the hexapod in [`platform`], and the paired-comparison analysis in
 //! [`experiment`] (Section 7.2).
 
+pub mod bench;
 pub mod buffet;
 pub mod config;
 pub mod constants;
@@ -27,6 +28,7 @@ pub mod replay;
 pub mod report;
 pub mod rt;
 pub mod scenario;
+pub mod soak;
 pub mod standin;
 pub mod systemd;
 pub mod transport;

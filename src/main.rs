@@ -106,6 +106,9 @@ enum Command {
         /// Inject faults for soak rigs: nan=SECONDS,absurd=SECONDS,seqback=SECONDS.
         #[arg(long, value_name = "SPEC", default_value = "")]
         faults: String,
+        /// Keep a JSON file of what was published and injected up to date.
+        #[arg(long, value_name = "JSON")]
+        stats: Option<PathBuf>,
         #[command(flatten)]
         config: ConfigArg,
         #[command(flatten)]
@@ -168,6 +171,35 @@ enum Command {
         tunings: Vec<String>,
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
+        #[command(flatten)]
+        config: ConfigArg,
+    },
+    /// The whole chain under load and injected faults, with a verdict (exit 1 on a fail).
+    Soak {
+        #[arg(long, value_name = "N")]
+        seconds: f64,
+        #[arg(long, value_name = "JSON")]
+        report: PathBuf,
+        /// Tunings to switch among (default: the F, Omega, C and N of scenario 1).
+        #[arg(long, value_name = "NAME", num_args = 1..)]
+        tunings: Vec<String>,
+        /// Where the stand-ins' reports go (default: next to the report).
+        #[arg(long, value_name = "DIR")]
+        work_dir: Option<PathBuf>,
+        /// Scenarios the flight model loops (repeatable; default: the six shipped upsets).
+        #[arg(long, value_name = "CSV")]
+        scenario: Vec<PathBuf>,
+        #[command(flatten)]
+        config: ConfigArg,
+    },
+    /// The cost of one tick of each algorithm variant, measured in-process.
+    Bench {
+        /// Print the contract's JSON.
+        #[arg(long)]
+        json: bool,
+        /// Ticks timed per variant.
+        #[arg(long, default_value_t = 50_000)]
+        ticks: usize,
         #[command(flatten)]
         config: ConfigArg,
     },
@@ -337,6 +369,7 @@ fn run(cli: Cli) -> Result<()> {
             looping,
             seconds,
             faults,
+            stats,
             config,
             prefix,
         } => {
@@ -347,8 +380,19 @@ fn run(cli: Cli) -> Result<()> {
                 .map(|p| Scenario::load(p))
                 .collect::<std::result::Result<Vec<_>, _>>()?;
             let stop = stop_flag()?;
-            let stats = hexcue::standin::flight_model::run(&prefix.resolve(&config), &scenarios, looping, seconds, faults, &stop)?;
-            println!("{}", stats.to_json());
+            let result = hexcue::standin::flight_model::run(
+                &prefix.resolve(&config),
+                &scenarios,
+                looping,
+                seconds,
+                faults,
+                &stop,
+                stats.as_deref(),
+            )?;
+            if let Some(p) = &stats {
+                std::fs::write(p, result.to_json().to_string()).map_err(|e| hexcue::error::io_error(p, e))?;
+            }
+            println!("{}", result.to_json());
             Ok(())
         }
         Command::Platform {
@@ -459,6 +503,82 @@ fn run(cli: Cli) -> Result<()> {
                 .collect::<std::result::Result<Vec<_>, _>>()?;
             let page = hexcue::report::write_report(&scenario, &loaded, &config, &out)?;
             println!("{}", page.display());
+            Ok(())
+        }
+        Command::Soak {
+            seconds,
+            report,
+            tunings,
+            work_dir,
+            scenario,
+            config,
+        } => {
+            let path = config.config.clone().unwrap_or_else(default_config_path);
+            let loaded = Config::load(&path)?;
+            if !(seconds.is_finite() && seconds >= 20.0) {
+                return Err(hexcue::error::InputError::new("command line", "a soak needs at least 20 s")
+                    .field("--seconds")
+                    .into());
+            }
+            let tunings = if tunings.is_empty() {
+                hexcue::report::scenario_tunings(1)
+            } else {
+                tunings
+            };
+            for t in &tunings {
+                Tuning::load(t, &loaded.tuning_dir, &[])?;
+            }
+            let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+            let scenarios = if scenario.is_empty() {
+                [
+                    "s1-severe-stall",
+                    "s2-modest-stall",
+                    "s3-large-roll",
+                    "s4-rudder-hardover",
+                    "s5-windshear",
+                    "s6-pilot-induced-stall",
+                ]
+                .iter()
+                .map(|n| root.join(format!("{n}.csv")))
+                .collect()
+            } else {
+                for s in &scenario {
+                    Scenario::load(s)?;
+                }
+                scenario
+            };
+            let work_dir = work_dir.unwrap_or_else(|| report.with_extension("d"));
+            let options = hexcue::soak::SoakOptions {
+                seconds,
+                config: path,
+                tunings,
+                scenarios,
+                work_dir,
+            };
+            let r = hexcue::soak::run(&options, &report)?;
+            println!(
+                "soak {} s: {} ticks, faults {}, {} outside limits, {} non-finite, {} speed / {} accel breaches, {} watchdog trips ({} unexplained), rss growth {} KiB: {}",
+                r["seconds"], r["ticks"], r["faults_injected"], r["commands_outside_limits"], r["nonfinite_commands"], r["speed_breaches"], r["accel_breaches"],
+                r["watchdog_trips"], r["watchdog_trips_unexplained"], r["rss_growth_kib"], r["verdict"]
+            );
+            if r["verdict"] == "pass" {
+                Ok(())
+            } else {
+                Err(Error::runtime(format!("soak verdict: fail: {}", r["reasons"])))
+            }
+        }
+        Command::Bench { json, ticks, config } => {
+            let config = config.load()?;
+            let geometry = Geometry::load(&config.geometry)?;
+            let r = hexcue::bench::run(&config, &geometry, ticks)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&r).map_err(|e| Error::runtime(e.to_string()))?);
+            } else {
+                println!("one tick of the whole pipeline (budget {} ns):", r["budget_ns"]);
+                for (name, v) in r["tick_ns"].as_object().into_iter().flatten() {
+                    println!("  {name:11} p50 {:>6} ns  p99 {:>6} ns  max {:>8} ns", v["p50"], v["p99"], v["max"]);
+                }
+            }
             Ok(())
         }
         Command::Buffet {

@@ -86,6 +86,8 @@ fn due(t: f64, last: &mut f64, every: f64) -> bool {
 
 /// Publish `scenarios` one after another in real time (looping if asked) until `stop` is set,
 /// `seconds` have passed or the last one ends.
+/// `stats`: a file rewritten with [`FlightModelStats`] after each injected fault and every second,
+/// so that a soak harness that kills this process still knows what it injected.
 pub fn run(
     prefix: &str,
     scenarios: &[Scenario],
@@ -93,6 +95,7 @@ pub fn run(
     seconds: Option<f64>,
     faults: Faults,
     stop: &AtomicBool,
+    stats_path: Option<&std::path::Path>,
 ) -> Result<FlightModelStats, Error> {
     if scenarios.is_empty() {
         return Err(Error::runtime("no scenario to fly"));
@@ -138,6 +141,12 @@ pub fn run(
                 if due(t, &mut last_back, faults.seq_back_every_s) {
                     burst_back = 5;
                     stats.seq_back += 1;
+                }
+                if let Some(p) = stats_path {
+                    let injected = burst_nan == 20 || burst_absurd == 20 || burst_back == 5;
+                    if injected || seq % 180 == 0 {
+                        let _ = std::fs::write(p, stats.to_json().to_string());
+                    }
                 }
                 if burst_nan > 0 {
                     burst_nan -= 1;

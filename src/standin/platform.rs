@@ -103,6 +103,8 @@ pub struct ReceivedStats {
     pub nonfinite: u64,
     pub watchdog_trips: u64,
     pub watchdog_trip_times_s: Vec<f64>,
+    /// CLOCK_MONOTONIC of each trip, ns: comparable with other processes' clocks.
+    pub watchdog_trip_monotonic_ns: Vec<u64>,
     pub states: [u64; 5],
     pub max_input_age_s: f64,
     pub achieved_max_abs: [f64; 6],
@@ -126,6 +128,7 @@ impl ReceivedStats {
             nonfinite: 0,
             watchdog_trips: 0,
             watchdog_trip_times_s: Vec::new(),
+            watchdog_trip_monotonic_ns: Vec::new(),
             states: [0; 5],
             max_input_age_s: 0.0,
             achieved_max_abs: [0.0; 6],
@@ -219,6 +222,7 @@ impl ReceivedStats {
             "nonfinite_commands": self.nonfinite,
             "watchdog_trips": self.watchdog_trips,
             "watchdog_trip_times_s": self.watchdog_trip_times_s,
+            "watchdog_trip_monotonic_ns": self.watchdog_trip_monotonic_ns,
             "states": states,
             "max_input_age_s": self.max_input_age_s,
             "achieved_max_abs": {"x_m": a[0], "y_m": a[1], "z_m": a[2], "roll_deg": a[3] / crate::constants::DEG,
@@ -272,6 +276,7 @@ pub fn run(prefix: &str, geometry: &Geometry, seconds: Option<f64>, stop: &Atomi
                 tripped = true;
                 stats.watchdog_trips += 1;
                 stats.watchdog_trip_times_s.push(t);
+                stats.watchdog_trip_monotonic_ns.push(now);
                 parking_target = Some(park_lengths);
                 warn!("watchdog: no command for {} ms; parking", (WATCHDOG_S * 1e3) as u32);
             }
