@@ -347,6 +347,19 @@ def layout():
     ]
 
 
+def constants():
+    """Every constant of the protocol by one spelling (`leg.BELOW_MIN`, `status.INPUT_STALE`,
+    `state.PARKED`, `command.ENGAGE`, `service.aircraft`, `iox2_version`), values as text."""
+    out = {"iox2_version": IOX2_VERSION}
+    for group, members in (("leg", LegFlags), ("status", StatusFlags), ("state", DaemonState),
+                           ("command", Command)):
+        for m in members:
+            out[f"{group}.{m.name}"] = str(int(m))
+    for s in SERVICES:
+        out[f"service.{s}"] = s
+    return out
+
+
 # ---------------------------------------------------------------------------------------------
 # Shared memory (imports iceoryx2 when called)
 # ---------------------------------------------------------------------------------------------
@@ -508,8 +521,8 @@ def sleep_until_ns(deadline_ns):
 
 if __name__ == "__main__":
     if sys.argv[1:] == ["--layout"]:
-        print(json.dumps(layout(), indent=1))
+        print(json.dumps({"payloads": layout(), "constants": constants()}, indent=1))
     else:
-        print("usage: python3 hexcue_protocol.py --layout   (the payload layout as JSON)",
-              file=sys.stderr)
+        print("usage: python3 hexcue_protocol.py --layout   (the payloads' layout and the "
+              "constants, as JSON)", file=sys.stderr)
         sys.exit(2)
