@@ -56,8 +56,18 @@ fn the_live_jsbsim_747_drives_the_daemon() {
     let force_z = |a: &hexcue::protocol::AircraftState| a.specific_force_mps2[2];
     let level: Vec<_> = r.aircraft.iter().map(|(_, a)| a).filter(|a| a.time_s < PULL_UP_S).collect();
     for a in &level {
-        assert!((-10.3..-9.3).contains(&force_z(a)), "level flight: fz {} at {} s", force_z(a), a.time_s);
-        assert!(a.angular_rate_radps[1].abs() < 0.01, "level flight: q {} at {} s", a.angular_rate_radps[1], a.time_s);
+        assert!(
+            (-10.3..-9.3).contains(&force_z(a)),
+            "level flight: fz {} at {} s",
+            force_z(a),
+            a.time_s
+        );
+        assert!(
+            a.angular_rate_radps[1].abs() < 0.01,
+            "level flight: q {} at {} s",
+            a.angular_rate_radps[1],
+            a.time_s
+        );
         assert!((0.0..0.15).contains(&a.alpha_rad), "alpha {} rad", a.alpha_rad);
         assert!(a.publish_monotonic_ns > 0);
     }
@@ -84,12 +94,19 @@ fn the_live_jsbsim_747_drives_the_daemon() {
             ages.push(c.input_age_s);
         }
     }
-    assert!(last_input + 3 >= last_seq, "input_seq ends at {last_input}, the client at {last_seq}");
+    assert!(
+        last_input + 3 >= last_seq,
+        "input_seq ends at {last_input}, the client at {last_seq}"
+    );
     ages.sort_by(f64::total_cmp);
     let p95 = ages[ages.len() * 95 / 100];
     assert!(p95 <= 2.0 * DT, "input age p95 {p95} s");
     let distinct: std::collections::BTreeSet<u64> = cmds.iter().map(|c| c.input_seq).filter(|&s| s > 0).collect();
-    assert!(distinct.len() as f64 > 0.6 * last_seq as f64, "{} distinct input_seq", distinct.len());
+    assert!(
+        distinct.len() as f64 > 0.6 * last_seq as f64,
+        "{} distinct input_seq",
+        distinct.len()
+    );
 
     // The commanded pitch follows the pull-up nose up (input_seq k is the client's time k/180).
     let pitch_in = |a: f64, b: f64| -> f64 {
@@ -124,15 +141,16 @@ fn the_live_jsbsim_747_drives_the_daemon() {
             );
             if c.seq == p.seq + 1 {
                 let v = (c.length_m[i] - p.length_m[i]) / DT;
-                assert!(v.abs() <= g.max_speed_mps * 1.000001, "leg {} at {v} m/s in command {}", i + 1, c.seq);
+                assert!(
+                    v.abs() <= g.max_speed_mps * 1.000001,
+                    "leg {} at {v} m/s in command {}",
+                    i + 1,
+                    c.seq
+                );
             }
         }
         assert!(c.pose.iter().all(|x| x.is_finite()), "command {} pose {:?}", c.seq, c.pose);
         assert_eq!(c.status_flags & status_flags::PIPELINE_FAULT, 0, "command {}", c.seq);
     }
-    assert_eq!(
-        cmds.last().unwrap().state,
-        DaemonState::Parked as u32,
-        "parked after SIGTERM"
-    );
+    assert_eq!(cmds.last().unwrap().state, DaemonState::Parked as u32, "parked after SIGTERM");
 }

@@ -43,7 +43,10 @@ fn rust_meta(name: &str) -> (String, usize) {
     macro_rules! meta {
         ($t:ty) => {
             // SAFETY: type_name only returns the name given with #[type_name].
-            (unsafe { <$t as ZeroCopySend>::type_name() }.to_string(), std::mem::align_of::<$t>())
+            (
+                unsafe { <$t as ZeroCopySend>::type_name() }.to_string(),
+                std::mem::align_of::<$t>(),
+            )
         };
     }
     match name {
@@ -506,7 +509,10 @@ fn the_docs_match() {
     }
     assert_same_payloads("docs/protocol.md", &payloads);
     assert!(text.contains("Alignment of every payload is 8"));
-    assert!(rust_payloads().iter().all(|p| p.align == 8), "the docs say every payload aligns to 8");
+    assert!(
+        rust_payloads().iter().all(|p| p.align == 8),
+        "the docs say every payload aligns to 8"
+    );
 
     // Flag, state and command tables.
     let mut constants = BTreeMap::new();

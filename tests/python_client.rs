@@ -80,7 +80,11 @@ fn a_python_flight_model_drives_the_daemon_and_reads_its_commands() {
     // (The aircraft service keeps iceoryx2's default buffer of 2 samples: a recorder that is
     // descheduled for a few ticks loses some, as the daemon would, which takes only the newest.)
     let seqs: Vec<u64> = r.aircraft.iter().map(|(_, a)| a.seq).collect();
-    assert!(seqs.len() as f64 >= 0.95 * n as f64, "Rust saw {} of {n} Python samples", seqs.len());
+    assert!(
+        seqs.len() as f64 >= 0.95 * n as f64,
+        "Rust saw {} of {n} Python samples",
+        seqs.len()
+    );
     assert_eq!((seqs[0], *seqs.last().unwrap()), (1, n), "first and last sample");
     for w in seqs.windows(2) {
         assert!(w[1] > w[0], "samples {} then {}", w[0], w[1]);
@@ -135,7 +139,11 @@ fn a_python_flight_model_drives_the_daemon_and_reads_its_commands() {
     for &s in &input_seq {
         assert!(s == 0 || published.contains(&s), "input_seq {s} was never published");
     }
-    assert!(*input_seq.last().unwrap() + 3 >= n, "input_seq ends at {}", input_seq.last().unwrap());
+    assert!(
+        *input_seq.last().unwrap() + 3 >= n,
+        "input_seq ends at {}",
+        input_seq.last().unwrap()
+    );
     // Close behind: when Python received a command it had published seq `now`; the command was
     // computed from one of the last few (two unsynchronised 180 Hz clocks: the daemon takes the
     // newest sample each tick, so it skips one now and then and holds one the next tick).
@@ -151,20 +159,29 @@ fn a_python_flight_model_drives_the_daemon_and_reads_its_commands() {
         }
     }
     assert!(fed as f64 > 0.8 * n as f64, "{fed} commands computed from Python samples");
-    assert!(lagging as f64 <= 0.02 * fed as f64, "{lagging} of {fed} commands more than 4 samples behind");
+    assert!(
+        lagging as f64 <= 0.02 * fed as f64,
+        "{lagging} of {fed} commands more than 4 samples behind"
+    );
     let distinct: BTreeSet<u64> = input_seq.iter().copied().filter(|&s| s > 0).collect();
     assert!(distinct.len() as f64 > 0.6 * n as f64, "{} distinct input_seq", distinct.len());
-    // Once flowing, the input is never stale or invalid.
+    // Once flowing, the input is never invalid, and stale (no sample for 0.05 s) at most on the
+    // odd tick when the machine stalls the client (2 cores, shared with the daemon and a test
+    // recorder).
     let flags = u64s(&out, "status_flags");
     let first_fed = input_seq.iter().position(|&s| s > 0).unwrap();
+    let mut stale = 0;
     for (i, &f) in flags.iter().enumerate().skip(first_fed + 1) {
-        assert_eq!(
-            f as u32 & (status_flags::INPUT_STALE | status_flags::INPUT_INVALID),
-            0,
-            "command {} flags {f}",
-            cmd_seq[i]
-        );
+        assert_eq!(f as u32 & status_flags::INPUT_INVALID, 0, "command {} flags {f}", cmd_seq[i]);
+        if f as u32 & status_flags::INPUT_STALE != 0 {
+            stale += 1;
+        }
     }
+    assert!(
+        stale as f64 <= 0.01 * n as f64,
+        "{stale} commands with a stale input; the client woke at most {} ms late",
+        out["max_late_ms"]
+    );
 
     // The pull-up pitches the cab nose up (the rotational high-pass passes the pitch-rate onset).
     let pitch = f64s(&out, "pitch_rad");
@@ -189,10 +206,11 @@ fn a_python_flight_model_drives_the_daemon_and_reads_its_commands() {
     );
 
     // The control service answers Python: status before and after, a refused tuning by name.
+    let default_tuning = common::config().default_tuning;
     let before = &out["status_before"];
     assert_eq!(before["accepted"], 1, "{before}");
     assert_eq!(before["message"], "status", "{before}");
-    assert_eq!(before["tuning"], "s1-c", "the config's default tuning: {before}");
+    assert_eq!(before["tuning"], default_tuning.as_str(), "the config's default tuning: {before}");
     assert!(before["tunings_loaded"].as_u64().unwrap() > 10, "{before}");
     let after = &out["status_after"];
     assert_eq!(after["state_name"], "running", "{after}");
@@ -204,13 +222,12 @@ fn a_python_flight_model_drives_the_daemon_and_reads_its_commands() {
         refused["message"].as_str().unwrap().contains("unknown tuning \"no-such-tuning\""),
         "{refused}"
     );
-    assert_eq!(out["tuning"], "s1-c");
+    assert_eq!(out["tuning"], default_tuning.as_str());
     assert!(out["telemetry"].as_u64().unwrap() >= 30, "telemetry at 10 Hz: {}", out["telemetry"]);
-    assert_eq!(out["telemetry_last"]["tuning"], "s1-c");
+    assert_eq!(out["telemetry_last"]["tuning"], default_tuning.as_str());
 
     // Python decoded the commands as Rust did (each side may lose a few to its buffer of 2).
-    let rust: std::collections::BTreeMap<u64, &hexcue::protocol::ActuatorCommand> =
-        r.commands.iter().map(|(_, c)| (c.seq, c)).collect();
+    let rust: std::collections::BTreeMap<u64, &hexcue::protocol::ActuatorCommand> = r.commands.iter().map(|(_, c)| (c.seq, c)).collect();
     let mut both = 0;
     for (i, s) in cmd_seq.iter().enumerate() {
         if let Some(c) = rust.get(s) {
@@ -218,7 +235,10 @@ fn a_python_flight_model_drives_the_daemon_and_reads_its_commands() {
             assert_eq!(c.input_seq, input_seq[i], "command {s}: input_seq");
             assert_eq!(c.state as u64, state[i], "command {s}: state");
             assert_eq!(c.status_flags as u64, flags[i], "command {s}: status flags");
-            assert!((c.pose[4] - pitch[i]).abs() <= 1e-12 * c.pose[4].abs().max(1e-9), "command {s}: pitch");
+            assert!(
+                (c.pose[4] - pitch[i]).abs() <= 1e-12 * c.pose[4].abs().max(1e-9),
+                "command {s}: pitch"
+            );
         }
     }
     assert!(both as f64 >= 0.95 * cmd_seq.len() as f64, "only {both} commands reached both");

@@ -407,7 +407,8 @@ def _open_pubsub(node_, name, payload, max_buffer=None):
             return node_.service_builder(sname).publish_subscribe(payload).open()
         except iox2.PublishSubscribeOpenError as e:
             if "DoesNotExist" not in str(e):
-                raise
+                raise RuntimeError(f"cannot open {name}: {e!r} (a daemon built from another protocol "
+                                   f"version, or not iceoryx2 {IOX2_VERSION}?)") from e
             last = e
         builder = node_.service_builder(sname).publish_subscribe(payload)
         if max_buffer is not None:

@@ -59,10 +59,13 @@ def main():
     commands = []
     telemetry = []
     late = 0
+    max_late_ms = 0.0
     for k in range(n):
         deadline = start + k * dt_ns
         hp.sleep_until_ns(deadline)
-        if hp.monotonic_ns() - deadline > 20_000_000:
+        late_ns = hp.monotonic_ns() - deadline
+        max_late_ms = max(max_late_ms, late_ns * 1e-6)
+        if late_ns > 20_000_000:
             late += 1
         t = k / hp.RATE_HZ
         force, rates = flight(t, args.pitch_at, args.pitch_rate)
@@ -83,6 +86,7 @@ def main():
         "first_seq": published[0] if published else None,
         "last_seq": published[-1] if published else None,
         "late_publishes": late,
+        "max_late_ms": max_late_ms,
         "commands": len(commands),
         "actuators_max_buffer": services.actuators.static_config.subscriber_max_buffer_size,
         "states_seen": sorted({hp.state_name(c.state) for _, c in commands}),

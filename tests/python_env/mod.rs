@@ -186,7 +186,11 @@ impl PyChild {
         let out = self.0.take().unwrap().wait_with_output().expect("collect the output");
         let stdout = String::from_utf8_lossy(&out.stdout);
         let stderr = String::from_utf8_lossy(&out.stderr);
-        assert!(out.status.success(), "the Python client failed ({}):\n{stderr}\n{stdout}", out.status);
+        assert!(
+            out.status.success(),
+            "the Python client failed ({}):\n{stderr}\n{stdout}",
+            out.status
+        );
         let line = stdout
             .lines()
             .rev()
