@@ -13,6 +13,11 @@ pub const ACTUATORS_SERVICE: &str = "actuators";
 pub const CONTROL_SERVICE: &str = "control";
 pub const TELEMETRY_SERVICE: &str = "telemetry";
 
+/// Samples a subscriber of the daemon's outputs (actuators, telemetry) may hold when hexcue
+/// creates those services: 64 ticks, 0.36 s, so a platform or recorder descheduled for a few
+/// ticks loses nothing. A service another client created with iceoryx2's defaults holds 2.
+pub const SUBSCRIBER_BUFFER: usize = 64;
+
 /// The full service name of one of the services under `prefix`.
 pub fn service_name(prefix: &str, service: &str) -> String {
     format!("{prefix}/{service}")

@@ -11,6 +11,7 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{publish_subscribe, request_response};
 
 use crate::error::Error;
+pub use crate::protocol::SUBSCRIBER_BUFFER;
 use crate::protocol::*;
 
 pub type Ipc = ipc::Service;
@@ -62,23 +63,44 @@ pub fn aircraft(node: &Node<Ipc>, prefix: &str) -> Result<AircraftService, Error
         .map_err(|e| ipc_err("aircraft service", e))
 }
 
-/// Samples a subscriber of the daemon's outputs may hold: 64 ticks, 0.36 s.
-pub const SUBSCRIBER_BUFFER: usize = 64;
+/// Open the service if it exists (without stating settings, so one created by another client
+/// with iceoryx2's defaults matches); else create it with a subscriber buffer of
+/// [`SUBSCRIBER_BUFFER`]. Two processes creating at once: the loser opens.
+fn open_or_create_buffered<T: std::fmt::Debug + ZeroCopySend + Copy>(
+    node: &Node<Ipc>,
+    prefix: &str,
+    service: &str,
+) -> Result<publish_subscribe::PortFactory<Ipc, T, ()>, Error> {
+    use iceoryx2::service::builder::publish_subscribe::{PublishSubscribeCreateError, PublishSubscribeOpenError};
+    let n = name(prefix, service)?;
+    for _ in 0..3 {
+        match node.service_builder(&n).publish_subscribe::<T>().open() {
+            Ok(s) => return Ok(s),
+            Err(PublishSubscribeOpenError::DoesNotExist) => {}
+            Err(e) => return Err(ipc_err(service, e)),
+        }
+        match node
+            .service_builder(&n)
+            .publish_subscribe::<T>()
+            .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
+            .create()
+        {
+            Ok(s) => return Ok(s),
+            Err(PublishSubscribeCreateError::AlreadyExists) => continue,
+            Err(e) => return Err(ipc_err(service, e)),
+        }
+    }
+    Err(Error::runtime(format!(
+        "iceoryx2: {service}: could neither open nor create the service"
+    )))
+}
 
 pub fn actuators(node: &Node<Ipc>, prefix: &str) -> Result<ActuatorService, Error> {
-    node.service_builder(&name(prefix, ACTUATORS_SERVICE)?)
-        .publish_subscribe::<ActuatorCommand>()
-        .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
-        .open_or_create()
-        .map_err(|e| ipc_err("actuators service", e))
+    open_or_create_buffered(node, prefix, ACTUATORS_SERVICE)
 }
 
 pub fn telemetry(node: &Node<Ipc>, prefix: &str) -> Result<TelemetryService, Error> {
-    node.service_builder(&name(prefix, TELEMETRY_SERVICE)?)
-        .publish_subscribe::<Telemetry>()
-        .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
-        .open_or_create()
-        .map_err(|e| ipc_err("telemetry service", e))
+    open_or_create_buffered(node, prefix, TELEMETRY_SERVICE)
 }
 
 pub fn control(node: &Node<Ipc>, prefix: &str) -> Result<ControlService, Error> {
