@@ -133,7 +133,7 @@ impl MdaStage {
     }
 
     /// Start blending to `next`. A switch while another is under way is refused: `next` comes
-    /// back (see docs/control.md).
+    /// back (see docs/daemon.md).
     pub fn begin_transition(&mut self, next: Box<Motion>) -> Result<(), Box<Motion>> {
         if self.incoming.is_some() || self.retired.is_some() {
             return Err(next);
