@@ -77,6 +77,39 @@ impl Drop for Supervised {
     }
 }
 
+/// The processes of one chain: the hexcue executable, and the config and prefix they share.
+pub struct Chain {
+    exe: PathBuf,
+    config: String,
+    pub prefix: String,
+    quiet: bool,
+}
+
+impl Chain {
+    pub fn new(config: &Path, prefix: String, quiet: bool) -> Result<Chain, Error> {
+        let exe = std::env::current_exe().map_err(|e| Error::runtime(format!("cannot find the hexcue executable: {e}")))?;
+        Ok(Chain {
+            exe,
+            config: config.display().to_string(),
+            prefix,
+            quiet,
+        })
+    }
+
+    /// `hexcue SUB --config C --prefix P EXTRA...` as a supervised process.
+    pub fn spawn(&self, name: &'static str, sub: &str, extra: &[String]) -> Result<Supervised, Error> {
+        let mut args = vec![
+            sub.to_string(),
+            "--config".into(),
+            self.config.clone(),
+            "--prefix".into(),
+            self.prefix.clone(),
+        ];
+        args.extend_from_slice(extra);
+        Supervised::spawn(name, &self.exe, &args, self.quiet)
+    }
+}
+
 /// Wait until a daemon answers on `prefix`.
 pub fn wait_for_daemon(prefix: &str, timeout: Duration) -> Result<ControlClient, Error> {
     let start = Instant::now();
@@ -106,59 +139,25 @@ pub fn run(config_path: &Path, out: &Path) -> Result<serde_json::Value, Error> {
     let prefix = format!("hexcue-demo-{}", std::process::id());
     let scenario = out.join("demo-scenario.csv");
     std::fs::write(&scenario, DEMO_SCENARIO_CSV).map_err(|e| io_error(&scenario, e))?;
-    let exe = std::env::current_exe().map_err(|e| Error::runtime(format!("cannot find the hexcue executable: {e}")))?;
-    let cfg = config_path.display().to_string();
     let report_path = out.join("platform-report.json");
-    let s = |v: &str| v.to_string();
+    let chain = Chain::new(config_path, prefix.clone(), true)?;
 
     println!("hexcue demo: daemon, flight model and platform stand-ins on prefix {prefix}");
     println!(
         "flying the embedded scenario (JSBSim B747 severe stall, 30 s) with tuning {}",
         config.default_tuning
     );
-    let mut platform = Supervised::spawn(
-        "platform",
-        &exe,
-        &[
-            s("platform"),
-            s("--config"),
-            cfg.clone(),
-            s("--prefix"),
-            prefix.clone(),
-            s("--report"),
-            report_path.display().to_string(),
-        ],
-        true,
-    )?;
-    let mut daemon = Supervised::spawn(
-        "daemon",
-        &exe,
-        &[
-            s("serve"),
-            s("--config"),
-            cfg.clone(),
-            s("--prefix"),
-            prefix.clone(),
-            s("--auto-engage"),
-        ],
-        true,
-    )?;
+    let mut platform = chain.spawn("platform", "platform", &["--report".into(), report_path.display().to_string()])?;
+    let mut daemon = chain.spawn("daemon", "serve", &["--auto-engage".into()])?;
     let _ = wait_for_daemon(&prefix, Duration::from_secs(15))?;
 
     let node = transport::node("hexcue-demo")?;
     let commands = transport::subscriber(&transport::actuators(&node, &prefix)?)?;
     let telemetry = transport::subscriber(&transport::telemetry(&node, &prefix)?)?;
-    let mut flight = Supervised::spawn(
+    let mut flight = chain.spawn(
         "flight model",
-        &exe,
-        &[
-            s("flight-model"),
-            s("--scenario"),
-            scenario.display().to_string(),
-            s("--prefix"),
-            prefix.clone(),
-        ],
-        true,
+        "flight-model",
+        &["--scenario".into(), scenario.display().to_string()],
     )?;
 
     let mut record: Vec<ActuatorCommand> = Vec::with_capacity(8000);

@@ -530,17 +530,7 @@ fn run(cli: Cli) -> Result<()> {
             }
             let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
             let scenarios = if scenario.is_empty() {
-                [
-                    "s1-severe-stall",
-                    "s2-modest-stall",
-                    "s3-large-roll",
-                    "s4-rudder-hardover",
-                    "s5-windshear",
-                    "s6-pilot-induced-stall",
-                ]
-                .iter()
-                .map(|n| root.join(format!("{n}.csv")))
-                .collect()
+                hexcue::scenario::UPSETS.iter().map(|n| root.join(format!("{n}.csv"))).collect()
             } else {
                 for s in &scenario {
                     Scenario::load(s)?;

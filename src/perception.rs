@@ -35,17 +35,10 @@ pub struct PerceptionScales {
 
 impl PerceptionScales {
     pub fn of(t: &crate::tuning::Tuning) -> Self {
-        let kf = Vector3::new(
-            t.surge.as_ref().map_or(0.0, |c| c.kf),
-            t.sway.as_ref().map_or(0.0, |c| c.kf),
-            t.heave.as_ref().map_or(0.0, |h| h.kf),
-        );
-        let kw = Vector3::new(
-            t.sway.as_ref().map_or(0.0, |c| c.kw),
-            t.surge.as_ref().map_or(0.0, |c| c.kw),
-            t.yaw.as_ref().map_or(0.0, |y| y.kw),
-        );
-        Self { kf, kw }
+        Self {
+            kf: t.force_scales(),
+            kw: t.rate_scales(),
+        }
     }
 }
 

@@ -71,9 +71,9 @@ pub fn set_affinity(cpus: &[usize]) -> Result<(), String> {
     }
 }
 
-/// The resident set size of this process, KiB (from /proc/self/statm).
-pub fn rss_kib() -> Option<u64> {
-    let s = std::fs::read_to_string("/proc/self/statm").ok()?;
+/// The resident set size of process `pid`, KiB (from /proc/PID/statm).
+pub fn rss_kib(pid: u32) -> Option<u64> {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/statm")).ok()?;
     let pages: u64 = s.split_whitespace().nth(1)?.parse().ok()?;
     // SAFETY: sysconf takes a constant.
     let page = unsafe { libc::sysconf(libc::_SC_PAGESIZE) } as u64;

@@ -11,6 +11,16 @@ use nalgebra::Vector3;
 
 use crate::error::InputError;
 
+/// The six upset scenarios of Table 3.1 / Section 7.1.1, as shipped in `scenarios/` (stems).
+pub const UPSETS: [&str; 6] = [
+    "s1-severe-stall",
+    "s2-modest-stall",
+    "s3-large-roll",
+    "s4-rudder-hardover",
+    "s5-windshear",
+    "s6-pilot-induced-stall",
+];
+
 pub const REQUIRED: [&str; 7] = ["t_s", "fx_mps2", "fy_mps2", "fz_mps2", "p_radps", "q_radps", "r_radps"];
 
 /// One row of a scenario.

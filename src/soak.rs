@@ -22,7 +22,7 @@ use serde_json::json;
 use tracing::info;
 
 use crate::ctl::ControlClient;
-use crate::demo::{wait_for_daemon, Supervised};
+use crate::demo::{wait_for_daemon, Chain};
 use crate::error::{io_error, Error};
 use crate::protocol::Telemetry;
 use crate::rt;
@@ -99,70 +99,32 @@ struct Instance {
     rss_last_kib: Option<u64>,
 }
 
-fn rss_of(pid: u32) -> Option<u64> {
-    let s = std::fs::read_to_string(format!("/proc/{pid}/statm")).ok()?;
-    let pages: u64 = s.split_whitespace().nth(1)?.parse().ok()?;
-    // SAFETY: sysconf takes a constant.
-    let page = unsafe { libc::sysconf(libc::_SC_PAGESIZE) } as u64;
-    Some(pages * page / 1024)
-}
-
 /// Run the soak; the report (also written to `report`).
 pub fn run(options: &SoakOptions, report: &Path) -> Result<serde_json::Value, Error> {
     std::fs::create_dir_all(&options.work_dir).map_err(|e| io_error(&options.work_dir, e))?;
-    let exe = std::env::current_exe().map_err(|e| Error::runtime(format!("cannot find the hexcue executable: {e}")))?;
     let prefix = format!("hexcue-soak-{}", std::process::id());
-    let cfg = options.config.display().to_string();
-    let s = |v: &str| v.to_string();
+    let chain = Chain::new(&options.config, prefix.clone(), std::env::var_os("HEXCUE_SOAK_VERBOSE").is_none())?;
     let platform_report = options.work_dir.join("platform-report.json");
-    let fm_stats = options.work_dir.join("flight-model-stats.json");
-    let quiet = std::env::var_os("HEXCUE_SOAK_VERBOSE").is_none();
-
-    let daemon_args = vec![
-        s("serve"),
-        s("--config"),
-        cfg.clone(),
-        s("--prefix"),
-        prefix.clone(),
-        s("--auto-engage"),
-    ];
-    let mut fm_args = vec![
-        s("flight-model"),
-        s("--config"),
-        cfg.clone(),
-        s("--prefix"),
-        prefix.clone(),
-        s("--loop"),
-    ];
-    fm_args.extend([s("--faults"), s("nan=5,absurd=7,seqback=6")]);
-    for sc in &options.scenarios {
-        fm_args.extend([s("--scenario"), sc.display().to_string()]);
-    }
-
-    let mut platform = Supervised::spawn(
-        "platform",
-        &exe,
-        &[
-            s("platform"),
-            s("--config"),
-            cfg.clone(),
-            s("--prefix"),
-            prefix.clone(),
-            s("--report"),
-            platform_report.display().to_string(),
-        ],
-        quiet,
-    )?;
-    let mut daemon = Supervised::spawn("daemon", &exe, &daemon_args, quiet)?;
-    let mut control = wait_for_daemon(&prefix, Duration::from_secs(20))?;
+    let daemon_args = ["--auto-engage".to_string()];
     let fm_run = |n: usize| -> Vec<String> {
-        let mut a = fm_args.clone();
-        a.extend([s("--stats"), options.work_dir.join(format!("fm-{n}.json")).display().to_string()]);
+        let mut a: Vec<String> = ["--loop", "--faults", "nan=5,absurd=7,seqback=6"]
+            .iter()
+            .map(|v| v.to_string())
+            .collect();
+        for sc in &options.scenarios {
+            a.extend(["--scenario".to_string(), sc.display().to_string()]);
+        }
+        a.extend([
+            "--stats".to_string(),
+            options.work_dir.join(format!("fm-{n}.json")).display().to_string(),
+        ]);
         a
     };
+    let mut platform = chain.spawn("platform", "platform", &["--report".into(), platform_report.display().to_string()])?;
+    let mut daemon = chain.spawn("daemon", "serve", &daemon_args)?;
+    let mut control = wait_for_daemon(&prefix, Duration::from_secs(20))?;
     let mut fm_runs = 0;
-    let mut flight = Some(Supervised::spawn("flight model", &exe, &fm_run(fm_runs), quiet)?);
-    let _ = std::fs::remove_file(&fm_stats);
+    let mut flight = Some(chain.spawn("flight model", "flight-model", &fm_run(fm_runs))?);
 
     let node = transport::node("hexcue-soak")?;
     let telemetry = transport::subscriber(&transport::telemetry(&node, &prefix)?)?;
@@ -194,7 +156,7 @@ pub fn run(options: &SoakOptions, report: &Path) -> Result<serde_json::Value, Er
         if let Some(i) = instances.last_mut() {
             if let Some(started) = i.started {
                 if started.elapsed().as_secs_f64() > WARM_UP_S {
-                    let rss = rss_of(i.pid);
+                    let rss = rt::rss_kib(i.pid);
                     if i.rss_after_warm_up_kib.is_none() {
                         i.rss_after_warm_up_kib = rss;
                     }
@@ -206,7 +168,7 @@ pub fn run(options: &SoakOptions, report: &Path) -> Result<serde_json::Value, Er
         }
         if fm_down_until.is_some_and(|u| Instant::now() >= u) {
             fm_runs += 1;
-            flight = Some(Supervised::spawn("flight model", &exe, &fm_run(fm_runs), quiet)?);
+            flight = Some(chain.spawn("flight model", "flight-model", &fm_run(fm_runs))?);
             fm_down_until = None;
         }
         if let Some((began, _)) = &storm {
@@ -242,7 +204,7 @@ pub fn run(options: &SoakOptions, report: &Path) -> Result<serde_json::Value, Er
                         i.started = None;
                     }
                     std::thread::sleep(Duration::from_secs_f64(down_s));
-                    daemon = Supervised::spawn("daemon", &exe, &daemon_args, quiet)?;
+                    daemon = chain.spawn("daemon", "serve", &daemon_args)?;
                     control = wait_for_daemon(&prefix, Duration::from_secs(20))?;
                     outages.push((from, rt::now_ns()));
                     instances.push(Instance {

@@ -281,6 +281,24 @@ impl Tuning {
         })
     }
 
+    /// k_f = diag(kfx, kfy, kfz) of eq. 3.1 (0 for a channel the tuning does not give).
+    pub fn force_scales(&self) -> nalgebra::Vector3<f64> {
+        nalgebra::Vector3::new(
+            self.surge.as_ref().map_or(0.0, |c| c.kf),
+            self.sway.as_ref().map_or(0.0, |c| c.kf),
+            self.heave.as_ref().map_or(0.0, |h| h.kf),
+        )
+    }
+
+    /// k_ω = diag(kωp, kωq, kωr) of eq. 3.8, on the body axes x, y, z (roll, pitch, yaw).
+    pub fn rate_scales(&self) -> nalgebra::Vector3<f64> {
+        nalgebra::Vector3::new(
+            self.sway.as_ref().map_or(0.0, |c| c.kw),
+            self.surge.as_ref().map_or(0.0, |c| c.kw),
+            self.yaw.as_ref().map_or(0.0, |y| y.kw),
+        )
+    }
+
     /// Whether any parameter of this tuning adapts.
     pub fn adapts(&self) -> bool {
         self.algorithm == Algorithm::Adaptive

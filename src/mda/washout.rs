@@ -123,16 +123,7 @@ impl Washout {
             Some(y) => YawChannel::new(y, caps.yaw_radps, caps.yaw_rad),
             None => YawChannel::still(caps.yaw_radps, caps.yaw_rad),
         };
-        let kf = Vector3::new(
-            t.surge.as_ref().map_or(0.0, |c| c.kf),
-            t.sway.as_ref().map_or(0.0, |c| c.kf),
-            t.heave.as_ref().map_or(0.0, |h| h.kf),
-        );
-        let kw = Vector3::new(
-            t.sway.as_ref().map_or(0.0, |c| c.kw),
-            t.surge.as_ref().map_or(0.0, |c| c.kw),
-            t.yaw.as_ref().map_or(0.0, |y| y.kw),
-        );
+        let (kf, kw) = (t.force_scales(), t.rate_scales());
         let body = (t.algorithm == Algorithm::BodyFrame).then(|| BodyFrameFilters::new(t));
         let adapting = t.algorithm == Algorithm::Adaptive && (surge.adapts() || sway.adapts() || heave.adapts() || yaw.adapts());
         Self {
