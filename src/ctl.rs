@@ -110,16 +110,68 @@ pub fn response_text(r: &ControlResponse) -> String {
     s
 }
 
-/// The experiment runner's view of the daemon.
+impl ControlClient {
+    /// Poll status until the daemon is in `state`, at most `timeout`.
+    pub fn wait_for_state(&mut self, state: DaemonState, timeout: Duration) -> Result<ControlResponse, Error> {
+        let start = Instant::now();
+        loop {
+            let r = self.status()?;
+            if r.state == state as u32 {
+                return Ok(r);
+            }
+            if start.elapsed() > timeout {
+                return Err(Error::runtime(format!(
+                    "the daemon did not reach {} within {} s (it is {})",
+                    state.name(),
+                    timeout.as_secs(),
+                    DaemonState::from_u32(r.state).map_or("unknown", |s| s.name())
+                )));
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+}
+
+/// How long the experiment runner waits for a move (engage or park take 3 s, a blend 2 s).
+const MOVE_TIMEOUT: Duration = Duration::from_secs(20);
+
+/// The experiment runner's view of the daemon: each call returns once the platform has done it,
+/// so that the next run never finds it still parking.
 impl crate::experiment::MotionControl for ControlClient {
     fn set_tuning(&mut self, name: &str) -> Result<(), Error> {
-        refused_is_error(ControlClient::set_tuning(self, name)?)
+        let start = Instant::now();
+        loop {
+            let r = ControlClient::set_tuning(self, name)?;
+            // A switch during a blend is refused; the blend ends within its transition time.
+            if r.accepted == 1 || r.next_tuning[0] == 0 || start.elapsed() > MOVE_TIMEOUT {
+                refused_is_error(r)?;
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        // While running the switch blends: wait until the new tuning is active.
+        let start = Instant::now();
+        while read_str(&self.status()?.tuning) != name {
+            if start.elapsed() > MOVE_TIMEOUT {
+                return Err(Error::runtime("the tuning switch did not finish"));
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        Ok(())
     }
+
     fn engage(&mut self) -> Result<(), Error> {
-        refused_is_error(ControlClient::engage(self)?)
+        let r = self.status()?;
+        if r.state == DaemonState::Parking as u32 {
+            self.wait_for_state(DaemonState::Parked, MOVE_TIMEOUT)?;
+        }
+        refused_is_error(ControlClient::engage(self)?)?;
+        self.wait_for_state(DaemonState::Running, MOVE_TIMEOUT).map(|_| ())
     }
+
     fn park(&mut self) -> Result<(), Error> {
-        refused_is_error(ControlClient::park(self)?)
+        refused_is_error(ControlClient::park(self)?)?;
+        self.wait_for_state(DaemonState::Parked, MOVE_TIMEOUT).map(|_| ())
     }
 }
 
