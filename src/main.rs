@@ -52,6 +52,10 @@ enum Command {
         /// Override one tuning parameter, SECTION.KEY=VALUE (repeatable).
         #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
         set: Vec<String>,
+        /// Replay once per value, SECTION.KEY=V1,V2,..., each into DIR/KEY=V/, and overlay them in
+        /// DIR/sweep.png (Figures 6.2 and 6.3: --sweep surge.W0=0.01,0.05,0.10).
+        #[arg(long, value_name = "SECTION.KEY=V1,V2,...")]
+        sweep: Option<String>,
         /// Skip the PNG plots.
         #[arg(long)]
         no_plots: bool,
@@ -287,13 +291,37 @@ fn run(cli: Cli) -> Result<()> {
             input,
             out,
             set,
+            sweep,
             no_plots,
             config,
         } => {
             let config = config.load()?;
-            let tuning = Tuning::load(&tuning, &config.tuning_dir, &set)?;
             let scenario = Scenario::load(&input)?;
             let geometry = Geometry::load(&config.geometry)?;
+            if let Some(sweep) = sweep {
+                let (key, values) = sweep
+                    .split_once('=')
+                    .ok_or_else(|| hexcue::error::InputError::new("--sweep", "expected SECTION.KEY=V1,V2,..."))?;
+                let mut runs = Vec::new();
+                for v in values.split(',') {
+                    let mut overrides = set.clone();
+                    overrides.push(format!("{key}={v}"));
+                    let t = Tuning::load(&tuning, &config.tuning_dir, &overrides)?;
+                    let run = hexcue::replay::run(&t, &config, &geometry, &scenario, true);
+                    hexcue::replay::write_outputs(&out.join(format!("{key}={v}")), &run, !no_plots)?;
+                    runs.push((format!("{key} = {v}"), run));
+                }
+                let plot = hexcue::replay::write_sweep_plot(&out.join("sweep.png"), &tuning, &runs)?;
+                let summaries: serde_json::Map<String, serde_json::Value> =
+                    runs.iter().map(|(l, r)| (l.clone(), r.summary.clone())).collect();
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&summaries).map_err(|e| Error::runtime(e.to_string()))?
+                );
+                eprintln!("overlay: {}", plot.display());
+                return Ok(());
+            }
+            let tuning = Tuning::load(&tuning, &config.tuning_dir, &set)?;
             let run = hexcue::replay::run(&tuning, &config, &geometry, &scenario, true);
             hexcue::replay::write_outputs(&out, &run, !no_plots)?;
             println!(

@@ -306,6 +306,35 @@ fn column(run: &ReplayRun, f: impl Fn(&TickRecord) -> f64) -> Vec<(f64, f64)> {
     run.records.iter().step_by(stride).map(|r| (r.t_s, f(r))).collect()
 }
 
+/// Several replays of one scenario overlaid, one line per run: the felt surge specific force
+/// against the aircraft's, and Px1 (Figures 6.2 and 6.3 of the thesis), then the perception error.
+pub fn write_sweep_plot(path: &Path, tuning: &str, runs: &[(String, ReplayRun)]) -> Result<PathBuf, Error> {
+    let Some((_, first)) = runs.first() else {
+        return Err(Error::runtime("a sweep needs at least one value"));
+    };
+    let mut force = vec![Series::new("aircraft", AIRCRAFT, column(first, |r| r.f_aa.x))];
+    let mut px1 = Vec::new();
+    let mut error = Vec::new();
+    for (k, (label, run)) in runs.iter().enumerate() {
+        let c = PALETTE[k % PALETTE.len()];
+        force.push(Series::new(format!("simulator, {label}"), c, column(run, |r| r.f_sim.x)));
+        px1.push(Series::new(label.clone(), c, column(run, |r| r.params[0])));
+        error.push(Series::new(label.clone(), c, column(run, |r| r.perception_error)));
+    }
+    let panels = [
+        Panel::new("surge specific force (m/s^2)", force),
+        Panel::new("Px1", px1),
+        Panel::new("||E|| (eq. 5.1)", error),
+    ];
+    plots::time_history(
+        path,
+        &format!("{tuning}: {}", first.summary["scenario"].as_str().unwrap_or("")),
+        "time (s)",
+        &panels,
+    )?;
+    Ok(path.to_path_buf())
+}
+
 /// The time histories a person would look at, aircraft and simulator on the same axes.
 pub fn write_plots(dir: &Path, run: &ReplayRun) -> Result<Vec<PathBuf>, Error> {
     std::fs::create_dir_all(dir).map_err(|e| io_error(dir, e))?;

@@ -104,3 +104,35 @@ fn replay_writes_the_contract_files() {
         assert_eq!(&bytes[1..4], b"PNG");
     }
 }
+
+#[test]
+fn a_sweep_replays_each_value_and_overlays_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_hexcue"))
+        .args([
+            "replay",
+            "--tuning",
+            "surge-step-a5",
+            "--no-plots",
+            "--sweep",
+            "surge.W0=0.01,0.05,0.10",
+            "--input",
+        ])
+        .arg(common::root().join("scenarios/surge-step.csv"))
+        .arg("--out")
+        .arg(dir.path())
+        .arg("--config")
+        .arg(common::root().join("config/hexcue.toml"))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let summaries: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let mut rms = Vec::new();
+    for v in ["0.01", "0.05", "0.10"] {
+        assert!(dir.path().join(format!("surge.W0={v}/motion.csv")).is_file());
+        rms.push(summaries[format!("surge.W0 = {v}")]["perception_error"]["rms"].as_f64().unwrap());
+    }
+    // Figure 6.3: the larger the fidelity weight, the closer the simulator follows the step.
+    assert!(rms[0] > rms[1] && rms[1] > rms[2], "{rms:?}");
+    assert_eq!(&std::fs::read(dir.path().join("sweep.png")).unwrap()[1..4], b"PNG");
+}
