@@ -1,0 +1,55 @@
+//! Scenario CSV: `Scenario::parse` on any text never panics; an accepted scenario has rows with
+//! finite, strictly increasing times, a finite duration, and `ticks` (what replay walks) starts
+//! at the first row, holds rows in order and never runs past the last.
+
+#![no_main]
+
+use hexcue::scenario::Scenario;
+use hexcue_fuzz::{check_error, skip_known};
+use libfuzzer_sys::fuzz_target;
+
+const SOURCE: &str = "fuzz.csv";
+
+fuzz_target!(|data: &[u8]| {
+    let text = String::from_utf8_lossy(data);
+    let s = match Scenario::parse(SOURCE, &text) {
+        Ok(s) => s,
+        Err(e) => {
+            check_error(&e, SOURCE, &text);
+            return;
+        }
+    };
+    assert!(!s.rows.is_empty());
+    for w in s.rows.windows(2) {
+        assert!(w[0].t_s < w[1].t_s, "times {} then {}", w[0].t_s, w[1].t_s);
+    }
+    assert!(s.rows.iter().all(|r| r.t_s.is_finite()));
+    // The same text read as bytes gives the same scenario.
+    let again = Scenario::from_reader(SOURCE, text.as_bytes()).expect("reads again");
+    assert_eq!(format!("{again:?}"), format!("{s:?}"));
+
+    let d = s.duration_s();
+    if !skip_known() {
+        assert!(d.is_finite(), "duration {d}");
+    }
+    assert!(!(d < 0.0), "duration {d}");
+    for dt in [1.0 / 180.0, 0.5] {
+        if skip_known() && !(d / dt < 1.8e19) {
+            // KNOWN (docs/fuzzing.md, finding 4): a duration of 2^64 ticks or more overflows
+            // the tick count of `ticks`.
+            continue;
+        }
+        let t0 = s.rows[0].t_s;
+        let mut last_index = 0;
+        for (k, (t, row)) in s.ticks(dt).take(2000).enumerate() {
+            assert!(t.is_finite());
+            let index = s.rows.iter().position(|r| std::ptr::eq(r, row)).expect("a row of the scenario");
+            assert!(index >= last_index, "tick {k} went back from row {last_index} to {index}");
+            last_index = index;
+            if k == 0 {
+                assert_eq!(t, t0);
+                assert_eq!(index, 0);
+            }
+        }
+    }
+});
