@@ -58,7 +58,12 @@ fn walk(t: &TableReader<'_>, depth: usize) {
             let _ = e.to_string();
         }
     }
-    let absent = "\u{0}absent";
+    let keys = t.keys();
+    let mut absent = String::from("absent");
+    while keys.contains(&absent.as_str()) {
+        absent.push('_');
+    }
+    let absent = absent.as_str();
     assert!(!t.has(absent));
     assert!(t.f64(absent).is_err() && t.i64(absent).is_err() && t.str(absent).is_err() && t.table(absent).is_err());
     assert_eq!(t.opt_f64(absent).unwrap(), None);
@@ -109,7 +114,11 @@ fn check_config(c: &Config, text: &str) {
     let written = lt.i64_or("realtime_priority", 0).expect("an integer");
     if !skip_known() || (0..=99).contains(&written) {
         // KNOWN (docs/fuzzing.md, finding 2): out-of-range priorities wrap through `as i32`.
-        assert_eq!(written, l.realtime_priority as i64, "realtime_priority {written} read as {}", l.realtime_priority);
+        assert_eq!(
+            written, l.realtime_priority as i64,
+            "realtime_priority {written} read as {}",
+            l.realtime_priority
+        );
     }
     if lt.has("cpu_affinity") {
         let cpus = lt.f64_array("cpu_affinity").expect("numbers");

@@ -24,7 +24,13 @@ fn check_plan(plan: &Plan) {
     for p in &plan.pilots {
         assert!(plan.pilot(&p.id).is_some());
         for s in &plan.scenarios {
-            assert_eq!(p.blocks.iter().filter(|b| b.scenario == s.key).count(), 1, "pilot {} scenario {}", p.id, s.key);
+            assert_eq!(
+                p.blocks.iter().filter(|b| b.scenario == s.key).count(),
+                1,
+                "pilot {} scenario {}",
+                p.id,
+                s.key
+            );
         }
         let mut total = 0;
         for b in &p.blocks {
@@ -36,11 +42,9 @@ fn check_plan(plan: &Plan) {
             }
             let k = n[0][1] + n[1][0];
             assert!(k > 0);
-            for i in 0..4 {
-                for j in i + 1..4 {
-                    assert_eq!(n[i][j] + n[j][i], k, "pair {i}/{j}");
-                    assert!(n[i][j].abs_diff(n[j][i]) <= 1, "order of {i}/{j}");
-                }
+            for (i, j) in (0..4).flat_map(|i| (i + 1..4).map(move |j| (i, j))) {
+                assert_eq!(n[i][j] + n[j][i], k, "pair {i}/{j}");
+                assert!(n[i][j].abs_diff(n[j][i]) <= 1, "order of {i}/{j}");
             }
             total += b.pairs.len();
         }

@@ -13,6 +13,7 @@
 
 use hexcue::constants::{DEG, GRAVITY_MPS2};
 use hexcue::pipeline::{CueInput, Motion, Pipeline};
+use hexcue::platform::LegFlags;
 use hexcue::tuning::Tuning;
 use hexcue::validate::AircraftSample;
 use hexcue_fuzz::{pose, shipped, LegCheck};
@@ -97,15 +98,33 @@ impl Stream {
             0 => number(u, 1e3)?,
             _ => self.time + self.dt,
         };
+        if u.int_in_range(0u8..=3)? != 0 {
+            // Inside every limit of the validator (edges included), so that the MDA sees it.
+            let mut within = |lo: f64, hi: f64| -> Result<f64> {
+                Ok(match u.int_in_range(0u8..=15)? {
+                    0 => lo,
+                    1 => hi,
+                    _ => lo + (hi - lo) * (u.arbitrary::<u16>()? as f64 / u16::MAX as f64),
+                })
+            };
+            return Ok(AircraftSample {
+                seq: self.seq,
+                time_s: self.time,
+                specific_force: Vector3::new(within(-f, f)?, within(-f, f)?, within(-f, f)?),
+                angular_rate: Vector3::new(within(-w, w)?, within(-w, w)?, within(-w, w)?),
+                alpha_rad: within(v.min_alpha_rad, v.max_alpha_rad)?,
+                flap_deg: within(0.0, v.max_flap_deg)?,
+            });
+        }
+        // Anything: raw bits, special values, edges and values a little beyond the limits.
         let alpha_limit = v.max_alpha_rad.abs().max(v.min_alpha_rad.abs());
-        let flap = number(u, v.max_flap_deg)?;
         Ok(AircraftSample {
             seq: self.seq,
             time_s: self.time,
             specific_force: Vector3::new(number(u, f)?, number(u, f)?, number(u, f)? - GRAVITY_MPS2),
             angular_rate: Vector3::new(number(u, w)?, number(u, w)?, number(u, w)?),
             alpha_rad: number(u, alpha_limit)?,
-            flap_deg: if flap < 0.0 && u.arbitrary::<bool>()? { -flap } else { flap },
+            flap_deg: number(u, v.max_flap_deg)?.abs(),
         })
     }
 }
@@ -148,6 +167,7 @@ fn run(u: &mut Unstructured<'_>) -> Result<()> {
     let mut check = LegCheck::new(&p.limiter);
     let mut stream = Stream { seq: 0, time: 0.0, dt };
     let mut ticks = 0usize;
+    let mut clamped = 0usize;
     while !u.is_empty() && ticks < 3000 {
         let op = u.int_in_range(0u8..=15)?;
         let (input, repeat) = match op {
@@ -156,7 +176,14 @@ fn run(u: &mut Unstructured<'_>) -> Result<()> {
             11 => (None, 1 + u.int_in_range(0usize..=63)?),
             12 => {
                 // A pose straight into the limiter (the pipeline's own input is bounded).
-                let a = [number(u, 1.0)?, number(u, 1.0)?, number(u, 1.0)?, number(u, 30.0 * DEG)?, number(u, 30.0 * DEG)?, number(u, 60.0 * DEG)?];
+                let a = [
+                    number(u, 1.0)?,
+                    number(u, 1.0)?,
+                    number(u, 1.0)?,
+                    number(u, 30.0 * DEG)?,
+                    number(u, 30.0 * DEG)?,
+                    number(u, 60.0 * DEG)?,
+                ];
                 for _ in 0..1 + u.int_in_range(0usize..=31)? {
                     let out = p.limiter.apply(&pose(a));
                     check.check(&out, &("pose", a));
@@ -203,10 +230,27 @@ fn run(u: &mut Unstructured<'_>) -> Result<()> {
                 cue.input
             );
             check.check(&out, &input);
+            clamped += out.leg_flags.iter().any(|f| f & LegFlags::CLAMPED != 0) as usize;
             drop(p.cueing.motion.take_retired());
         }
     }
+    if stats() {
+        let v = &p.cueing.validator;
+        eprintln!(
+            "pipeline_stream: tuning {} ticks {ticks} accepted {} rejected {} faults {} clamped {clamped}",
+            t.name,
+            v.accepted,
+            v.rejected_total(),
+            p.cueing.faults
+        );
+    }
     Ok(())
+}
+
+/// `HEXCUE_FUZZ_STATS=1`: say, per input, how much of the stream reached the MDA and the limiter.
+fn stats() -> bool {
+    static STATS: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *STATS.get_or_init(|| std::env::var_os("HEXCUE_FUZZ_STATS").is_some_and(|v| v == "1"))
 }
 
 fuzz_target!(|data: &[u8]| {

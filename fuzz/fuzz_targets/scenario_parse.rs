@@ -1,6 +1,6 @@
 //! Scenario CSV: `Scenario::parse` on any text never panics; an accepted scenario has rows with
 //! finite, strictly increasing times, a finite duration, and `ticks` (what replay walks) starts
-//! at the first row, holds rows in order and never runs past the last.
+//! at the first row's time and holds, in order, the latest row at or before each tick.
 
 #![no_main]
 
@@ -32,9 +32,10 @@ fuzz_target!(|data: &[u8]| {
     if !skip_known() {
         assert!(d.is_finite(), "duration {d}");
     }
-    assert!(!(d < 0.0), "duration {d}");
+    assert!(d >= 0.0 || d.is_nan(), "duration {d}");
     for dt in [1.0 / 180.0, 0.5] {
-        if skip_known() && !(d / dt < 1.8e19) {
+        let n = d / dt;
+        if skip_known() && (n.is_nan() || n >= 1.8e19) {
             // KNOWN (docs/fuzzing.md, finding 4): a duration of 2^64 ticks or more overflows
             // the tick count of `ticks`.
             continue;
@@ -43,13 +44,21 @@ fuzz_target!(|data: &[u8]| {
         let mut last_index = 0;
         for (k, (t, row)) in s.ticks(dt).take(2000).enumerate() {
             assert!(t.is_finite());
-            let index = s.rows.iter().position(|r| std::ptr::eq(r, row)).expect("a row of the scenario");
-            assert!(index >= last_index, "tick {k} went back from row {last_index} to {index}");
-            last_index = index;
             if k == 0 {
                 assert_eq!(t, t0);
-                assert_eq!(index, 0);
             }
+            // The latest row at or before the tick (ticks allow 1e-9 s of rounding).
+            let index = s.rows.iter().position(|r| std::ptr::eq(r, row)).expect("a row of the scenario");
+            assert!(index >= last_index, "tick {k} went back from row {last_index} to {index}");
+            assert!(row.t_s <= t + 1e-9, "tick {k} at {t} holds a later row at {}", row.t_s);
+            if let Some(next) = s.rows.get(index + 1) {
+                assert!(
+                    next.t_s > t + 1e-9,
+                    "tick {k} at {t} holds row {index}, not the later row at {}",
+                    next.t_s
+                );
+            }
+            last_index = index;
         }
     }
 });

@@ -59,6 +59,12 @@ fn exercise(t: &Tuning) {
     let s = shipped();
     for dt in [1.0 / s.config.loop_.rate_hz, 1.0 / 30.0, 1.0 / 1000.0] {
         let mut p = Pipeline::new(t, &s.config, s.geometry, dt);
+        // The wire carries the name (32 bytes, NUL-padded): it must come back whole.
+        let wire = p.cueing.motion.active().name();
+        // (A NUL would cut it, but a loaded tuning's name is its file stem, which holds none.)
+        if !t.name.contains('\0') {
+            assert_eq!(wire, t.name, "the wire name differs from the tuning name");
+        }
         run_hard(&mut p);
     }
 }

@@ -47,11 +47,7 @@ pub fn shipped() -> &'static Shipped {
             })
             .collect();
         assert!(!tunings.is_empty(), "no shipped tuning");
-        Shipped {
-            config,
-            geometry,
-            tunings,
-        }
+        Shipped { config, geometry, tunings }
     })
 }
 
