@@ -21,6 +21,9 @@ pub const UPSETS: [&str; 6] = [
     "s6-pilot-induced-stall",
 ];
 
+/// The longest scenario accepted: 10 days, 155 million ticks.
+pub const MAX_DURATION_S: f64 = 864_000.0;
+
 pub const REQUIRED: [&str; 7] = ["t_s", "fx_mps2", "fy_mps2", "fz_mps2", "p_radps", "q_radps", "r_radps"];
 
 /// One row of a scenario.
@@ -89,6 +92,18 @@ impl Scenario {
             let t = v[0];
             if !t.is_finite() || t <= last_t {
                 return Err(err(line, format!("time must increase strictly (previous {last_t}, here {t})")).field("t_s"));
+            }
+            if let Some(first) = rows.first().map(|r: &ScenarioRow| r.t_s) {
+                if t - first > MAX_DURATION_S {
+                    return Err(err(
+                        line,
+                        format!(
+                            "a scenario may last at most {MAX_DURATION_S} s; this row is {} s after the first",
+                            t - first
+                        ),
+                    )
+                    .field("t_s"));
+                }
             }
             last_t = t;
             rows.push(ScenarioRow {

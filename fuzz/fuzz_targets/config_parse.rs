@@ -17,7 +17,7 @@ use hexcue::config::Config;
 use hexcue::pipeline::Pipeline;
 use hexcue::platform::geometry::Geometry;
 use hexcue::platform::limiter::Limiter;
-use hexcue_fuzz::{check_error, pose, run_hard, scratch, shipped, skip_known, split_overrides, LegCheck};
+use hexcue_fuzz::{check_error, pose, run_hard, scratch, shipped, split_overrides, LegCheck};
 use libfuzzer_sys::fuzz_target;
 
 const SOURCE: &str = "fuzz.toml";
@@ -112,8 +112,8 @@ fn check_config(c: &Config, text: &str) {
     let doc = Document::parse(SOURCE, text).expect("the text Config::load accepted parses");
     let lt = doc.root().table("loop").expect("a [loop] table");
     let written = lt.i64_or("realtime_priority", 0).expect("an integer");
-    if !skip_known() || (0..=99).contains(&written) {
-        // KNOWN (docs/fuzzing.md, finding 2): out-of-range priorities wrap through `as i32`.
+    {
+        // Fixed (docs/fuzzing.md, finding 2): out-of-range priorities wrapped through `as i32`.
         assert_eq!(
             written, l.realtime_priority as i64,
             "realtime_priority {written} read as {}",
@@ -122,20 +122,16 @@ fn check_config(c: &Config, text: &str) {
     }
     if lt.has("cpu_affinity") {
         let cpus = lt.f64_array("cpu_affinity").expect("numbers");
-        let exact = cpus.iter().all(|&x| x >= 0.0 && x.fract() == 0.0 && x < 1e6);
-        if !skip_known() || exact {
-            // KNOWN (docs/fuzzing.md, finding 3): -1, 1.5 or 1e30 become CPUs through `as usize`.
+        {
+            // Fixed (docs/fuzzing.md, finding 3): -1, 1.5 or 1e30 became CPUs through `as usize`.
             let back: Vec<f64> = c.loop_.cpu_affinity.iter().map(|&x| x as f64).collect();
             assert_eq!(back, cpus, "cpu_affinity {cpus:?} read as {:?}", c.loop_.cpu_affinity);
         }
     }
     // What the daemon derives at start (src/daemon/mod.rs, core.rs).
     let dt = 1.0 / l.rate_hz;
-    if skip_known() && !(dt.is_finite() && dt < 1.8e10) {
-        // KNOWN (docs/fuzzing.md, finding 1): a tiny rate_hz panics in rt::period_ns and
-        // Limiter::new.
-        return;
-    }
+    // Fixed (docs/fuzzing.md, finding 1): a tiny rate_hz panicked in rt::period_ns.
+    assert!(dt.is_finite() && dt > 0.0);
     let _ = hexcue::rt::period_ns(l.rate_hz);
     let _ = ((l.rate_hz / l.telemetry_rate_hz).round().max(1.0)) as u64;
     let s = shipped();

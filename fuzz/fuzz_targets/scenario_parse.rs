@@ -5,7 +5,7 @@
 #![no_main]
 
 use hexcue::scenario::Scenario;
-use hexcue_fuzz::{check_error, skip_known};
+use hexcue_fuzz::check_error;
 use libfuzzer_sys::fuzz_target;
 
 const SOURCE: &str = "fuzz.csv";
@@ -29,17 +29,12 @@ fuzz_target!(|data: &[u8]| {
     assert_eq!(format!("{again:?}"), format!("{s:?}"));
 
     let d = s.duration_s();
-    if !skip_known() {
-        assert!(d.is_finite(), "duration {d}");
-    }
+    assert!(d.is_finite() && d <= hexcue::scenario::MAX_DURATION_S, "duration {d}");
     assert!(d >= 0.0 || d.is_nan(), "duration {d}");
     for dt in [1.0 / 180.0, 0.5] {
         let n = d / dt;
-        if skip_known() && (n.is_nan() || n >= 1.8e19) {
-            // KNOWN (docs/fuzzing.md, finding 4): a duration of 2^64 ticks or more overflows
-            // the tick count of `ticks`.
-            continue;
-        }
+        // Fixed (docs/fuzzing.md, finding 4): a duration of 2^64 ticks overflowed `ticks`.
+        assert!(n.is_finite() && n < 1e12);
         let t0 = s.rows[0].t_s;
         let mut last_index = 0;
         for (k, (t, row)) in s.ticks(dt).take(2000).enumerate() {

@@ -51,13 +51,6 @@ pub fn shipped() -> &'static Shipped {
     })
 }
 
-/// Known library bugs (docs/fuzzing.md, "Findings") are stepped around so that the fuzzer goes
-/// on looking for new ones; `HEXCUE_FUZZ_KNOWN=1` turns the guards off, to check a fix.
-pub fn skip_known() -> bool {
-    static SKIP: OnceLock<bool> = OnceLock::new();
-    *SKIP.get_or_init(|| std::env::var_os("HEXCUE_FUZZ_KNOWN").is_none_or(|v| v != "1"))
-}
-
 /// A scratch file of this process (the fuzzer runs one input at a time per process).
 pub fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("hexcue-fuzz-{}", std::process::id()));

@@ -81,6 +81,8 @@ fn convert(text: &str, value: &DeValue<'_>, line: usize) -> Value {
             );
             match parsed {
                 Ok(v) => Value::Integer(v),
+                // Beyond i64: keep its magnitude, so that range checks name the number.
+                Err(_) if i.radix() == 10 => Value::Float(cleaned.parse().unwrap_or(f64::NAN)),
                 Err(_) => Value::Float(f64::NAN),
             }
         }

@@ -107,6 +107,9 @@ pub struct Config {
     pub loop_: LoopConfig,
 }
 
+/// The largest CPU number the loop can be pinned to (CPU_SETSIZE).
+const MAX_CPUS: usize = 1024;
+
 /// The default config path of the contract.
 pub const DEFAULT_CONFIG: &str = "config/hexcue.toml";
 
@@ -172,6 +175,22 @@ impl Config {
         b.finish()?;
 
         let l = root.table("loop")?;
+        let priority = l.i64_or("realtime_priority", 0)?;
+        if !(0..=99).contains(&priority) {
+            return Err(l.error_at("realtime_priority", format!("must be 0 (off) to 99, found {priority}")));
+        }
+        let mut cpus = Vec::new();
+        if l.has("cpu_affinity") {
+            for c in l.f64_array("cpu_affinity")? {
+                if c.fract() != 0.0 || !(0.0..MAX_CPUS as f64).contains(&c) {
+                    return Err(l.error_at(
+                        "cpu_affinity",
+                        format!("CPUs are whole numbers from 0 to {}, found {c}", MAX_CPUS - 1),
+                    ));
+                }
+                cpus.push(c as usize);
+            }
+        }
         let loop_ = LoopConfig {
             rate_hz: positive(&l, "rate_hz")?,
             stale_limit_s: positive(&l, "stale_limit_s")?,
@@ -179,23 +198,31 @@ impl Config {
             engage_time_s: l.f64("engage_time_s")?,
             transition_time_s: positive(&l, "transition_time_s")?,
             lock_memory: l.bool_or("lock_memory", true)?,
-            realtime_priority: l.i64_or("realtime_priority", 0)? as i32,
-            cpu_affinity: l
-                .f64_array("cpu_affinity")
-                .or_else(|e| if l.has("cpu_affinity") { Err(e) } else { Ok(Vec::new()) })?
-                .into_iter()
-                .map(|c| c as usize)
-                .collect(),
+            realtime_priority: priority as i32,
+            cpu_affinity: cpus,
             telemetry_rate_hz: positive(&l, "telemetry_rate_hz")?,
         };
+        if !(1.0..=10_000.0).contains(&loop_.rate_hz) {
+            return Err(l.error_at("rate_hz", format!("must be 1 to 10000 Hz, found {}", loop_.rate_hz)));
+        }
+        if loop_.telemetry_rate_hz > loop_.rate_hz {
+            return Err(l.error_at("telemetry_rate_hz", "must not exceed rate_hz"));
+        }
+        for (key, v) in [
+            ("stale_limit_s", loop_.stale_limit_s),
+            ("park_limit_s", loop_.park_limit_s),
+            ("engage_time_s", loop_.engage_time_s),
+            ("transition_time_s", loop_.transition_time_s),
+        ] {
+            if v > 3600.0 {
+                return Err(l.error_at(key, format!("must be at most 3600 s, found {v}")));
+            }
+        }
         if loop_.engage_time_s < 3.0 {
             return Err(l.error_at("engage_time_s", "engage and park take at least 3 s"));
         }
         if loop_.park_limit_s <= loop_.stale_limit_s {
             return Err(l.error_at("park_limit_s", "must be longer than stale_limit_s"));
-        }
-        if !(0..=99).contains(&loop_.realtime_priority) {
-            return Err(l.error_at("realtime_priority", "must be 0 (off) to 99"));
         }
         l.finish()?;
         root.finish()?;
