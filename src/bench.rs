@@ -84,3 +84,75 @@ pub fn run(config: &Config, geometry: &Geometry, ticks: usize) -> Result<serde_j
         "cpus": std::thread::available_parallelism().map_or(0, |n| n.get()),
     }))
 }
+
+/// The real-time loop's wake-up lateness and tick cost on this machine: the daemon, a stand-in
+/// flight model (the demo flight, looped) and a stand-in platform as processes for `seconds`,
+/// with `load_threads` busy threads competing for the CPUs; the daemon's own telemetry.
+pub fn loop_lateness(config_path: &std::path::Path, seconds: f64, load_threads: usize) -> Result<serde_json::Value, Error> {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+    use std::time::{Duration, Instant};
+
+    let dir = std::env::temp_dir().join(format!("hexcue-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).map_err(|e| crate::error::io_error(&dir, e))?;
+    let flight = dir.join("demo.csv");
+    std::fs::write(&flight, DEMO_SCENARIO_CSV).map_err(|e| crate::error::io_error(&flight, e))?;
+    let chain = crate::demo::Chain::new(config_path, format!("hexcue-bench-{}", std::process::id()), true)?;
+    let mut platform = chain.spawn("platform", "platform", &[])?;
+    let mut daemon = chain.spawn("daemon", "serve", &["--auto-engage".into()])?;
+    crate::demo::wait_for_daemon(&chain.prefix, Duration::from_secs(20))?;
+    let mut fm = chain.spawn(
+        "flight model",
+        "flight-model",
+        &["--loop".into(), "--scenario".into(), flight.display().to_string()],
+    )?;
+    let node = crate::transport::node("hexcue-bench")?;
+    let telemetry = crate::transport::subscriber(&crate::transport::telemetry(&node, &chain.prefix)?)?;
+    // Let it engage and settle; the figures are cumulative since the daemon started, so take the
+    // difference of the overrun count and report the percentiles of the whole run.
+    std::thread::sleep(Duration::from_secs(4));
+    let stop = Arc::new(AtomicBool::new(false));
+    let load: Vec<_> = (0..load_threads)
+        .map(|_| {
+            let stop = stop.clone();
+            std::thread::spawn(move || {
+                let mut x = 0u64;
+                while !stop.load(Ordering::Relaxed) {
+                    x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+                }
+            })
+        })
+        .collect();
+    let start = Instant::now();
+    let mut first: Option<crate::protocol::Telemetry> = None;
+    let mut last = None;
+    while start.elapsed().as_secs_f64() < seconds {
+        while let Ok(Some(t)) = telemetry.receive() {
+            let t = *t.payload();
+            first.get_or_insert(t);
+            last = Some(t);
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    stop.store(true, Ordering::SeqCst);
+    for l in load {
+        let _ = l.join();
+    }
+    daemon.stop(Duration::from_secs(20));
+    fm.stop(Duration::from_secs(2));
+    platform.stop(Duration::from_secs(5));
+    let _ = std::fs::remove_dir_all(&dir);
+    let (Some(first), Some(last)) = (first, last) else {
+        return Err(Error::runtime("no telemetry from the daemon"));
+    };
+    let us = |ns: u64| ns as f64 / 1e3;
+    Ok(json!({
+        "seconds": seconds,
+        "load_threads": load_threads,
+        "ticks": last.tick_count - first.tick_count,
+        "overruns": last.overruns - first.overruns,
+        "wakeup_lateness_us": {"p50": us(last.lateness.p50_ns), "p99": us(last.lateness.p99_ns), "max": us(last.lateness.max_ns)},
+        "tick_compute_us": {"p50": us(last.compute.p50_ns), "p99": us(last.compute.p99_ns), "max": us(last.compute.max_ns)},
+        "note": "percentiles since the daemon started (1/8 resolution); overruns counted over the measured seconds",
+    }))
+}

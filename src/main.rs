@@ -204,6 +204,13 @@ enum Command {
         /// Ticks timed per variant.
         #[arg(long, default_value_t = 50_000)]
         ticks: usize,
+        /// Instead, run the daemon beside the stand-ins for S seconds and report its wake-up
+        /// lateness and tick cost.
+        #[arg(long, value_name = "S")]
+        loop_seconds: Option<f64>,
+        /// With --loop-seconds: this many busy threads compete for the CPUs.
+        #[arg(long, value_name = "N", default_value_t = 0)]
+        load: usize,
         #[command(flatten)]
         config: ConfigArg,
     },
@@ -585,7 +592,19 @@ fn run(cli: Cli) -> Result<()> {
                 Err(Error::runtime(format!("soak verdict: fail: {}", r["reasons"])))
             }
         }
-        Command::Bench { json, ticks, config } => {
+        Command::Bench {
+            json,
+            ticks,
+            loop_seconds,
+            load,
+            config,
+        } => {
+            if let Some(seconds) = loop_seconds {
+                let path = config.config.clone().unwrap_or_else(default_config_path);
+                let r = hexcue::bench::loop_lateness(&path, seconds, load)?;
+                println!("{}", serde_json::to_string_pretty(&r).map_err(|e| Error::runtime(e.to_string()))?);
+                return Ok(());
+            }
             let config = config.load()?;
             let geometry = Geometry::load(&config.geometry)?;
             let r = hexcue::bench::run(&config, &geometry, ticks)?;
