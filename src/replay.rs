@@ -17,6 +17,7 @@ use crate::mda::PARAM_NAMES;
 use crate::pipeline::{sample_of, Pipeline};
 use crate::platform::geometry::{Geometry, LEGS};
 use crate::plots::{self, Panel, Series, AIRCRAFT, PALETTE, SIMULATOR};
+use crate::protocol::status_flags;
 use crate::scenario::Scenario;
 use crate::tuning::Tuning;
 use crate::validate::Rejection;
@@ -46,7 +47,7 @@ pub struct TickRecord {
     pub perception_error: f64,
     pub rejection: Option<Rejection>,
     pub mda_fault: bool,
-    /// Status bits of the contract (2: input invalid) and 32: the MDA was reset.
+    /// The daemon's status bits that apply offline: 2 input invalid, 16 the MDA was reset.
     pub status_flags: u32,
 }
 
@@ -57,11 +58,6 @@ pub struct ReplayRun {
     pub records: Vec<TickRecord>,
     pub summary: serde_json::Value,
 }
-
-/// Status bit of a tick whose input was rejected (contract: 2, input invalid).
-pub const STATUS_INPUT_INVALID: u32 = 2;
-/// Status bit of a tick on which the MDA produced a non-finite value and was reset.
-pub const STATUS_MDA_RESET: u32 = 32;
 
 /// Replay `scenario` through `tuning`, in memory, on the platform of `geometry`.
 pub fn run(tuning: &Tuning, config: &Config, geometry: &Geometry, scenario: &Scenario, progress: bool) -> ReplayRun {
@@ -76,10 +72,10 @@ pub fn run(tuning: &Tuning, config: &Config, geometry: &Geometry, scenario: &Sce
         let (cue, legs) = pipeline.tick(&sample, false);
         let mut status = 0;
         if cue.rejection.is_some() {
-            status |= STATUS_INPUT_INVALID;
+            status |= status_flags::INPUT_INVALID;
         }
         if cue.fault {
-            status |= STATUS_MDA_RESET;
+            status |= status_flags::PIPELINE_FAULT;
         }
         records.push(TickRecord {
             t_s: t,

@@ -126,23 +126,21 @@ impl CoupledChannel {
 
     /// A channel that never moves: the tuning has no table for it.
     pub fn still(tilt_sign: f64, limits: CoupledLimits) -> Self {
-        let mut c = Self {
+        // Zero gains, stable breaks: whatever reaches it, nothing comes out.
+        let baseline = [0.0, 1.0, 0.0, 1.0, 0.0, 0.0];
+        Self {
             hp: TranslationalHighPass::new(1.0, 0.0),
             rot: RotationalHighPass::new(2, 1.0),
             tilt: TiltLowPass::new(1.0, 1.0, 1.0, 1.0),
             tilt_sign,
             limits,
             weights: [0.0; 14],
-            baseline: [0.0; 6],
+            baseline,
             step_size: [0.0; 6],
             delta: [0.0; 6],
-            p: [0.0; 6],
+            p: baseline,
             x: CoupledState::default(),
-        };
-        // Zero gains, stable breaks: whatever reaches it, nothing comes out.
-        c.baseline = [0.0, 1.0, 0.0, 1.0, 0.0, 0.0];
-        c.p = c.baseline;
-        c
+        }
     }
 
     pub fn adapts(&self) -> bool {
