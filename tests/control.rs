@@ -5,35 +5,22 @@ mod common;
 
 use std::time::{Duration, Instant};
 
-use common::{record, stop_recording, unique_prefix, wait_for_daemon};
+use common::{record, spawn_with, stop_recording, unique_prefix, wait_for_daemon};
 use hexcue::ctl::ControlClient;
 use hexcue::protocol::{read_str, status_flags, DaemonState};
 
 const DT: f64 = 1.0 / 180.0;
 
-/// A config like the shipped one, with absolute paths, a 1 s blend and `tuning_dir`.
+/// A config like the shipped one with a 1 s blend, starting on s1-f.
 fn test_config(dir: &std::path::Path, tuning_dir: &std::path::Path) -> std::path::PathBuf {
-    let text = std::fs::read_to_string(common::config_path()).unwrap();
-    let text = text
-        .replace("tuning_dir = \"tunings\"", &format!("tuning_dir = \"{}\"", tuning_dir.display()))
-        .replace(
-            "geometry = \"geometry.toml\"",
-            &format!("geometry = \"{}\"", common::root().join("config/geometry.toml").display()),
-        )
-        .replace("transition_time_s = 2.0", "transition_time_s = 1.0")
-        .replace("default_tuning = \"s1-c\"", "default_tuning = \"s1-f\"");
-    let path = dir.join("hexcue.toml");
-    std::fs::write(&path, text).unwrap();
-    path
-}
-
-fn spawn_with(args: &[&str], prefix: &str, config: &std::path::Path) -> common::Child {
-    let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_hexcue"));
-    c.args(args).arg("--config").arg(config).arg("--prefix").arg(prefix);
-    c.stdin(std::process::Stdio::null())
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null());
-    common::Child(Some(c.spawn().unwrap()))
+    common::config_copy(
+        dir,
+        Some(tuning_dir),
+        &[
+            ("transition_time_s = 2.0", "transition_time_s = 1.0"),
+            ("default_tuning = \"s1-c\"", "default_tuning = \"s1-f\""),
+        ],
+    )
 }
 
 fn wait_running(client: &mut ControlClient) {
@@ -177,11 +164,7 @@ fn switching_between_every_pair_of_f_omega_c_and_n_is_bumpless() {
 #[test]
 fn refusals_name_their_reason_and_change_nothing() {
     let dir = tempfile::tempdir().unwrap();
-    let tunings = dir.path().join("tunings");
-    std::fs::create_dir(&tunings).unwrap();
-    for e in std::fs::read_dir(common::root().join("config/tunings")).unwrap().flatten() {
-        std::fs::copy(e.path(), tunings.join(e.file_name())).unwrap();
-    }
+    let tunings = common::tunings_copy(dir.path());
     let config = test_config(dir.path(), &tunings);
     let prefix = unique_prefix("refuse");
     let rec = record(&prefix);

@@ -314,20 +314,8 @@ fn a_new_daemon_starts_after_kill_9_and_the_platform_parked_in_between() {
 fn a_malformed_config_is_refused_at_start_with_file_line_and_field() {
     let dir = tempfile::tempdir().unwrap();
     let text = std::fs::read_to_string(common::config_path()).unwrap();
-    let lines: Vec<&str> = text.lines().collect();
-    let line = lines.iter().position(|l| l.starts_with("stale_limit_s")).unwrap() + 1;
-    let bad = text
-        .replace("stale_limit_s = 0.05", "stale_limit_s = -1")
-        .replace(
-            "tuning_dir = \"tunings\"",
-            &format!("tuning_dir = \"{}\"", common::root().join("config/tunings").display()),
-        )
-        .replace(
-            "geometry = \"geometry.toml\"",
-            &format!("geometry = \"{}\"", common::root().join("config/geometry.toml").display()),
-        );
-    let path = dir.path().join("bad.toml");
-    std::fs::write(&path, bad).unwrap();
+    let line = text.lines().position(|l| l.starts_with("stale_limit_s")).unwrap() + 1;
+    let path = common::config_copy(dir.path(), None, &[("stale_limit_s = 0.05", "stale_limit_s = -1")]);
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_hexcue"))
         .args(["serve", "--prefix", &unique_prefix("badcfg"), "--config"])
         .arg(&path)
@@ -341,25 +329,14 @@ fn a_malformed_config_is_refused_at_start_with_file_line_and_field() {
     );
 
     // A broken tuning in the tuning directory is refused too, naming its file, line and key.
-    let tunings = dir.path().join("tunings");
-    std::fs::create_dir(&tunings).unwrap();
-    for e in std::fs::read_dir(common::root().join("config/tunings")).unwrap().flatten() {
-        std::fs::copy(e.path(), tunings.join(e.file_name())).unwrap();
-    }
+    let tunings = common::tunings_copy(dir.path());
     let broken = tunings.join("s3-f.toml");
     std::fs::write(
         &broken,
         std::fs::read_to_string(&broken).unwrap().replace("zeta_hp = 1.0", "zeta_hp = 0"),
     )
     .unwrap();
-    let good = text
-        .replace("tuning_dir = \"tunings\"", &format!("tuning_dir = \"{}\"", tunings.display()))
-        .replace(
-            "geometry = \"geometry.toml\"",
-            &format!("geometry = \"{}\"", common::root().join("config/geometry.toml").display()),
-        );
-    let path = dir.path().join("good.toml");
-    std::fs::write(&path, good).unwrap();
+    let path = common::config_copy(dir.path(), Some(&tunings), &[]);
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_hexcue"))
         .args(["serve", "--prefix", &unique_prefix("badtuning"), "--config"])
         .arg(&path)

@@ -83,12 +83,47 @@ pub fn config_path() -> PathBuf {
 /// A hexcue subcommand with the shipped config and `prefix`, as a process that is stopped when
 /// dropped.
 pub fn spawn(args: &[&str], prefix: &str) -> Child {
+    spawn_with(args, prefix, &config_path())
+}
+
+/// A hexcue subcommand with `config` and `prefix`; stdout and stderr are captured.
+pub fn spawn_with(args: &[&str], prefix: &str, config: &std::path::Path) -> Child {
     let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_hexcue"));
-    c.args(args).arg("--config").arg(config_path()).arg("--prefix").arg(prefix);
+    c.args(args).arg("--config").arg(config).arg("--prefix").arg(prefix);
     c.stdin(std::process::Stdio::null())
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped());
     Child(Some(c.spawn().expect("hexcue starts")))
+}
+
+/// A copy of the shipped config in `dir`, with absolute paths, `tuning_dir` (default: the shipped
+/// one) and each (from, to) text replacement applied; its path.
+pub fn config_copy(dir: &std::path::Path, tuning_dir: Option<&std::path::Path>, edits: &[(&str, &str)]) -> PathBuf {
+    let tunings = tuning_dir.map_or_else(|| root().join("config/tunings"), |p| p.to_path_buf());
+    let mut text = std::fs::read_to_string(config_path())
+        .unwrap()
+        .replace("tuning_dir = \"tunings\"", &format!("tuning_dir = \"{}\"", tunings.display()))
+        .replace(
+            "geometry = \"geometry.toml\"",
+            &format!("geometry = \"{}\"", root().join("config/geometry.toml").display()),
+        );
+    for (from, to) in edits {
+        assert!(text.contains(from), "the shipped config has no `{from}`");
+        text = text.replacen(from, to, 1);
+    }
+    let path = dir.join("hexcue.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// A copy of the shipped tunings in `dir/tunings`; its path.
+pub fn tunings_copy(dir: &std::path::Path) -> PathBuf {
+    let tunings = dir.join("tunings");
+    std::fs::create_dir_all(&tunings).unwrap();
+    for e in std::fs::read_dir(root().join("config/tunings")).unwrap().flatten() {
+        std::fs::copy(e.path(), tunings.join(e.file_name())).unwrap();
+    }
+    tunings
 }
 
 /// A child process killed when dropped, so a failing test leaves nothing running.
