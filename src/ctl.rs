@@ -7,6 +7,7 @@ use serde_json::json;
 use crate::error::Error;
 use crate::protocol::{command, fixed_str, read_str, ControlRequest, ControlResponse, DaemonState};
 use crate::transport::{self, ControlService, Ipc};
+use iceoryx2::prelude::PortFactory;
 
 /// A client of `PREFIX/control`.
 pub struct ControlClient {
@@ -14,6 +15,7 @@ pub struct ControlClient {
     _service: ControlService,
     _node: iceoryx2::node::Node<Ipc>,
     next_id: u64,
+    service_name: String,
 }
 
 impl ControlClient {
@@ -29,11 +31,18 @@ impl ControlClient {
             _service: service,
             _node: node,
             next_id: std::process::id() as u64 * 1_000_000,
+            service_name: crate::protocol::service_name(prefix, crate::protocol::CONTROL_SERVICE),
         })
     }
 
     /// Send one request and wait up to `timeout` for the answer.
     pub fn request(&mut self, cmd: u32, tuning: &str, timeout: Duration) -> Result<ControlResponse, Error> {
+        if self._service.dynamic_config().number_of_servers() == 0 {
+            return Err(Error::runtime(format!(
+                "no daemon is serving {} (is `hexcue serve` running with this prefix?)",
+                self.service_name
+            )));
+        }
         self.next_id += 1;
         let request = ControlRequest {
             request_id: self.next_id,

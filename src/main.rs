@@ -91,10 +91,12 @@ enum Command {
         /// Print the response as JSON.
         #[arg(long, global = true)]
         json: bool,
-        #[command(flatten)]
-        config: ConfigArg,
-        #[command(flatten)]
-        prefix: PrefixArg,
+        /// The daemon config (default config/hexcue.toml).
+        #[arg(long, value_name = "FILE", global = true)]
+        config: Option<PathBuf>,
+        /// The iceoryx2 service prefix (overrides the config's).
+        #[arg(long, value_name = "NAME", global = true)]
+        prefix: Option<String>,
     },
     /// Stand-in flight model: publishes a scenario in real time.
     FlightModel {
@@ -379,8 +381,8 @@ fn run(cli: Cli) -> Result<()> {
             config,
             prefix,
         } => {
-            let config = config.load()?;
-            let mut client = hexcue::ctl::ControlClient::connect(&prefix.resolve(&config))?;
+            let config = ConfigArg { config }.load()?;
+            let mut client = hexcue::ctl::ControlClient::connect(&PrefixArg { prefix }.resolve(&config))?;
             let response = match action {
                 CtlAction::Engage => client.engage()?,
                 CtlAction::Park => client.park()?,
