@@ -192,6 +192,9 @@ pub struct Telemetry {
     pub limited_ticks: u64,
     /// Pipeline faults (non-finite values) since start.
     pub pipeline_faults: u64,
+    /// Commands computed but never published (the wire queue was full or no sample could be
+    /// loaned) since start.
+    pub commands_dropped: u64,
 }
 
 impl Default for Telemetry {
@@ -214,6 +217,7 @@ impl Default for Telemetry {
             perception_error: 0.0,
             limited_ticks: 0,
             pipeline_faults: 0,
+            commands_dropped: 0,
         }
     }
 }
@@ -343,7 +347,7 @@ pub fn layout() -> Vec<PayloadLayout> {
         fields!(AircraftState, seq: "u64", time_s: "f64", specific_force_mps2: "f64[3]", angular_rate_radps: "f64[3]", alpha_rad: "f64", flap_deg: "f64", publish_monotonic_ns: "u64"),
         fields!(ActuatorCommand, seq: "u64", input_seq: "u64", time_s: "f64", length_m: "f64[6]", speed_mps: "f64[6]", pose: "f64[6]", leg_flags: "u32[6]", status_flags: "u32", state: "u32", tuning: "u8[32]", input_age_s: "f64"),
         fields!(Percentiles, p50_ns: "u64", p99_ns: "u64", max_ns: "u64"),
-        fields!(Telemetry, seq: "u64", time_s: "f64", tick_count: "u64", compute: "Percentiles", lateness: "Percentiles", overruns: "u64", rejected_inputs: "u64", stale_ticks: "u64", input_age_s: "f64", state: "u32", status_flags: "u32", tuning: "u8[32]", params: "f64[16]", perception_error_rms: "f64", perception_error: "f64", limited_ticks: "u64", pipeline_faults: "u64"),
+        fields!(Telemetry, seq: "u64", time_s: "f64", tick_count: "u64", compute: "Percentiles", lateness: "Percentiles", overruns: "u64", rejected_inputs: "u64", stale_ticks: "u64", input_age_s: "f64", state: "u32", status_flags: "u32", tuning: "u8[32]", params: "f64[16]", perception_error_rms: "f64", perception_error: "f64", limited_ticks: "u64", pipeline_faults: "u64", commands_dropped: "u64"),
         fields!(ControlRequest, request_id: "u64", command: "u32", _reserved: "u32", tuning: "u8[32]"),
         fields!(ControlResponse, request_id: "u64", accepted: "u32", state: "u32", tuning: "u8[32]", next_tuning: "u8[32]", message: "u8[192]", tick_count: "u64", overruns: "u64", tunings_loaded: "u32", status_flags: "u32"),
     ]

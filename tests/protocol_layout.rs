@@ -179,7 +179,7 @@ fn the_source_of_truth_is_what_the_contract_names() {
         ("AircraftState", 7, 88),
         ("ActuatorCommand", 11, 240),
         ("Percentiles", 3, 24),
-        ("Telemetry", 17, 304),
+        ("Telemetry", 18, 312),
         ("ControlRequest", 4, 48),
         ("ControlResponse", 10, 296),
     ];

@@ -126,6 +126,7 @@ typedef struct hexcue_telemetry {
     double perception_error;      /* eq. 5.1, latest */
     uint64_t limited_ticks;       /* ticks on which the limiter changed at least one leg */
     uint64_t pipeline_faults;     /* non-finite values since start */
+    uint64_t commands_dropped;    /* commands computed but never published, since start */
 } hexcue_telemetry;
 
 /* A request to PREFIX/control (request-response). */
@@ -178,7 +179,7 @@ HEXCUE_STATIC_ASSERT(offsetof(hexcue_percentiles, p50_ns) == 0, "p50_ns");
 HEXCUE_STATIC_ASSERT(offsetof(hexcue_percentiles, p99_ns) == 8, "p99_ns");
 HEXCUE_STATIC_ASSERT(offsetof(hexcue_percentiles, max_ns) == 16, "max_ns");
 
-HEXCUE_STATIC_ASSERT(sizeof(hexcue_telemetry) == 304, "hexcue_telemetry size");
+HEXCUE_STATIC_ASSERT(sizeof(hexcue_telemetry) == 312, "hexcue_telemetry size");
 HEXCUE_STATIC_ASSERT(offsetof(hexcue_telemetry, seq) == 0, "seq");
 HEXCUE_STATIC_ASSERT(offsetof(hexcue_telemetry, time_s) == 8, "time_s");
 HEXCUE_STATIC_ASSERT(offsetof(hexcue_telemetry, tick_count) == 16, "tick_count");
@@ -196,6 +197,7 @@ HEXCUE_STATIC_ASSERT(offsetof(hexcue_telemetry, perception_error_rms) == 272, "p
 HEXCUE_STATIC_ASSERT(offsetof(hexcue_telemetry, perception_error) == 280, "perception_error");
 HEXCUE_STATIC_ASSERT(offsetof(hexcue_telemetry, limited_ticks) == 288, "limited_ticks");
 HEXCUE_STATIC_ASSERT(offsetof(hexcue_telemetry, pipeline_faults) == 296, "pipeline_faults");
+HEXCUE_STATIC_ASSERT(offsetof(hexcue_telemetry, commands_dropped) == 304, "commands_dropped");
 
 HEXCUE_STATIC_ASSERT(sizeof(hexcue_control_request) == 48, "hexcue_control_request size");
 HEXCUE_STATIC_ASSERT(offsetof(hexcue_control_request, request_id) == 0, "request_id");

@@ -191,6 +191,7 @@ class Telemetry(ctypes.Structure):
         ("perception_error", f64),  # eq. 5.1, latest
         ("limited_ticks", u64),  # ticks on which the limiter changed at least one leg
         ("pipeline_faults", u64),  # non-finite values since start
+        ("commands_dropped", u64),  # commands computed but never published, since start
     ]
 
     @staticmethod

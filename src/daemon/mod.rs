@@ -60,6 +60,8 @@ pub struct Shared {
     pub loop_done: AtomicBool,
     /// CLOCK_MONOTONIC of the last tick that ran on time.
     pub healthy_ns: AtomicU64,
+    /// Commands the wire thread could not publish.
+    pub publish_failures: AtomicU64,
 }
 
 impl Default for Shared {
@@ -74,6 +76,7 @@ impl Default for Shared {
             shutdown: AtomicBool::new(false),
             loop_done: AtomicBool::new(false),
             healthy_ns: AtomicU64::new(0),
+            publish_failures: AtomicU64::new(0),
         }
     }
 }
@@ -108,6 +111,7 @@ impl Wire {
                 sent += 1;
             } else {
                 self.failed += 1;
+                shared.publish_failures.fetch_add(1, Ordering::Relaxed);
             }
         }
         while let Some(t) = shared.telemetry.pop() {
@@ -435,6 +439,7 @@ impl RtLoop {
             perception_error: c.last_cue.perception_error,
             limited_ticks: c.limited_ticks,
             pipeline_faults: c.cueing.faults,
+            commands_dropped: shared.commands.overflows.load(Ordering::Relaxed) + shared.publish_failures.load(Ordering::Relaxed),
         };
         shared.telemetry.push(t);
     }
