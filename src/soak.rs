@@ -307,6 +307,7 @@ pub fn run(options: &SoakOptions, report: &Path) -> Result<serde_json::Value, Er
     let overruns: u64 = instances.iter().filter_map(|i| i.last.map(|t| t.overruns)).sum();
     let rejected: u64 = instances.iter().filter_map(|i| i.last.map(|t| t.rejected_inputs)).sum();
     let stale: u64 = instances.iter().filter_map(|i| i.last.map(|t| t.stale_ticks)).sum();
+    let dropped: u64 = instances.iter().filter_map(|i| i.last.map(|t| t.commands_dropped)).sum();
     let last = instances.iter().rev().find_map(|i| i.last).unwrap_or_default();
     let lateness_max = instances
         .iter()
@@ -334,6 +335,9 @@ pub fn run(options: &SoakOptions, report: &Path) -> Result<serde_json::Value, Er
             reasons.push(format!("{} {what}", count(k)));
         }
     }
+    if dropped != 0 {
+        reasons.push(format!("{dropped} commands computed but never published"));
+    }
     if !unexplained.is_empty() {
         reasons.push(format!("{} watchdog trips outside a daemon stop or kill", unexplained.len()));
     }
@@ -358,6 +362,7 @@ pub fn run(options: &SoakOptions, report: &Path) -> Result<serde_json::Value, Er
         "accel_breaches": p["accel_breaches"],
         "watchdog_trips": p["watchdog_trips"],
         "watchdog_trips_unexplained": unexplained.len(),
+        "commands_dropped": dropped,
         "overruns": overruns,
         "wakeup_lateness_us": {"p50": last.lateness.p50_ns as f64 / 1e3, "p99": last.lateness.p99_ns as f64 / 1e3, "max": lateness_max as f64 / 1e3},
         "tick_compute_us": {"p50": last.compute.p50_ns as f64 / 1e3, "p99": last.compute.p99_ns as f64 / 1e3, "max": last.compute.max_ns as f64 / 1e3},
