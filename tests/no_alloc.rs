@@ -131,6 +131,10 @@ fn the_tick_path_allocates_nothing() {
         if k == 4000 {
             shared.mailbox.post(3, command::PARK);
         }
+        if k == 2000 || k == 3000 {
+            // Missed deadlines: the next tick computes them first.
+            rt.missed_ticks(3);
+        }
         if k > 1400 && k % 50 == 0 && k < 3900 {
             shared.mailbox.post(10 + k, command::ENGAGE);
         }

@@ -287,6 +287,10 @@ fn apply_realtime(l: &LoopConfig, lock_memory: bool) {
     }
 }
 
+/// At most this many missed ticks are computed after an overrun (1 s); beyond that the loop had
+/// stopped, and the rest are skipped outright.
+pub const MAX_CATCH_UP_TICKS: u64 = 180;
+
 /// The loop's ports and state: one [`RtLoop::iteration`] is one tick, everything it does
 /// preallocated.
 pub struct RtLoop {
@@ -300,6 +304,9 @@ pub struct RtLoop {
     pub compute: Histogram,
     pub lateness: Histogram,
     retired: Option<Box<Motion>>,
+    /// Ticks whose deadlines were missed, to be computed (not published) before the next one.
+    missed: u64,
+    period_ns: u64,
     // Kept alive for the ports above.
     _node: iceoryx2::node::Node<transport::Ipc>,
 }
@@ -333,6 +340,8 @@ impl RtLoop {
             compute: Histogram::default(),
             lateness: Histogram::default(),
             retired: None,
+            missed: 0,
+            period_ns: rt::period_ns(config.loop_.rate_hz),
             _node: node,
         })
     }
@@ -362,6 +371,17 @@ impl RtLoop {
         }
 
         // The newest aircraft sample, if one came.
+        // Ticks skipped after an overrun are computed, unpublished, so that the MDA and the
+        // limiter keep time with the clock: the next command then moves the legs by as many ticks
+        // as really elapsed, at the speeds and accelerations the limiter allowed. Their commands
+        // are never sent (no burst); their sequence numbers are skipped.
+        let missed = std::mem::take(&mut self.missed);
+        let computed = missed.min(MAX_CATCH_UP_TICKS);
+        self.core.skip_ticks(missed - computed);
+        for k in (1..=computed).rev() {
+            self.core.tick(now_ns.saturating_sub(k * self.period_ns), None, false);
+        }
+
         let sample = transport::newest(&self.aircraft).map(|s| {
             (
                 AircraftSample {
@@ -403,6 +423,11 @@ impl RtLoop {
             transition_progress: motion.transition_progress(),
             last_tick_ns: now_ns,
         });
+    }
+
+    /// `n` deadlines were missed: compute those ticks before the next (see [`RtLoop::iteration`]).
+    pub fn missed_ticks(&mut self, n: u64) {
+        self.missed += n;
     }
 
     fn retire(&mut self, m: Box<Motion>, shared: &Shared) {
@@ -497,7 +522,7 @@ fn rt_loop(
         if overrun {
             let missed = (done - deadline) / period + 1;
             deadline += missed * period;
-            l.core.skip_ticks(missed);
+            l.missed_ticks(missed);
         } else {
             shared.healthy_ns.store(done, Ordering::Release);
         }
