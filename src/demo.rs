@@ -132,11 +132,11 @@ pub fn wait_for_daemon(prefix: &str, timeout: Duration) -> Result<ControlClient,
 }
 
 /// Run the demo; plots and a summary go to `out`.
-pub fn run(config_path: &Path, out: &Path) -> Result<serde_json::Value, Error> {
+pub fn run(config_path: &Path, out: &Path, prefix: &str) -> Result<serde_json::Value, Error> {
+    let prefix = prefix.to_string();
     let config = Config::load(config_path)?;
     let geometry = Geometry::load(&config.geometry)?;
     std::fs::create_dir_all(out).map_err(|e| io_error(out, e))?;
-    let prefix = format!("hexcue-demo-{}", std::process::id());
     let scenario = out.join("demo-scenario.csv");
     std::fs::write(&scenario, DEMO_SCENARIO_CSV).map_err(|e| io_error(&scenario, e))?;
     let report_path = out.join("platform-report.json");

@@ -139,6 +139,9 @@ enum Command {
         /// Where the plots and the summary go.
         #[arg(long, value_name = "DIR", default_value = "hexcue-demo")]
         out: PathBuf,
+        /// The iceoryx2 prefix of the three processes (default: a private one).
+        #[arg(long, value_name = "NAME")]
+        prefix: Option<String>,
         #[command(flatten)]
         config: ConfigArg,
     },
@@ -184,6 +187,9 @@ enum Command {
     Soak {
         #[arg(long, value_name = "N")]
         seconds: f64,
+        /// The iceoryx2 prefix of the chain (default: a private one).
+        #[arg(long, value_name = "NAME")]
+        prefix: Option<String>,
         #[arg(long, value_name = "JSON")]
         report: PathBuf,
         /// Tunings to switch among (default: the F, Omega, C and N of scenario 1).
@@ -449,9 +455,10 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Demo { out, config } => {
+        Command::Demo { out, prefix, config } => {
             let path = config.config.clone().unwrap_or_else(default_config_path);
-            hexcue::demo::run(&path, &out).map(|_| ())
+            let prefix = prefix.unwrap_or_else(|| format!("hexcue-demo-{}", std::process::id()));
+            hexcue::demo::run(&path, &out, &prefix).map(|_| ())
         }
         Command::Experiment { action } => match action {
             ExperimentAction::Analyze { results, json, plot } => {
@@ -544,6 +551,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Soak {
             seconds,
+            prefix,
             report,
             tunings,
             work_dir,
@@ -575,12 +583,14 @@ fn run(cli: Cli) -> Result<()> {
                 scenario
             };
             let work_dir = work_dir.unwrap_or_else(|| report.with_extension("d"));
+            let prefix = prefix.unwrap_or_else(|| format!("hexcue-soak-{}", std::process::id()));
             let options = hexcue::soak::SoakOptions {
                 seconds,
                 config: path,
                 tunings,
                 scenarios,
                 work_dir,
+                prefix,
             };
             let r = hexcue::soak::run(&options, &report)?;
             println!(

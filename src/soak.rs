@@ -39,6 +39,8 @@ pub struct SoakOptions {
     pub scenarios: Vec<PathBuf>,
     /// Where the processes' reports and logs go.
     pub work_dir: PathBuf,
+    /// The iceoryx2 prefix of the chain.
+    pub prefix: String,
 }
 
 /// Memory growth allowed after warm-up, KiB.
@@ -102,7 +104,7 @@ struct Instance {
 /// Run the soak; the report (also written to `report`).
 pub fn run(options: &SoakOptions, report: &Path) -> Result<serde_json::Value, Error> {
     std::fs::create_dir_all(&options.work_dir).map_err(|e| io_error(&options.work_dir, e))?;
-    let prefix = format!("hexcue-soak-{}", std::process::id());
+    let prefix = options.prefix.clone();
     let chain = Chain::new(&options.config, prefix.clone(), std::env::var_os("HEXCUE_SOAK_VERBOSE").is_none())?;
     let platform_report = options.work_dir.join("platform-report.json");
     let daemon_args = ["--auto-engage".to_string()];
