@@ -499,12 +499,11 @@ fn rt_loop(
     let mut overrun = false;
     loop {
         rt::sleep_until(deadline);
-        let wake = rt::now_ns();
-        let late = wake.saturating_sub(deadline);
-        l.lateness.record(late);
-        l.iteration(wake, overrun, shared);
+        let woke = rt::now_ns();
+        l.lateness.record(woke.saturating_sub(deadline));
+        l.iteration(woke, overrun, shared);
         let done = rt::now_ns();
-        l.compute.record(done.saturating_sub(wake));
+        l.compute.record(done.saturating_sub(woke));
         if l.core.finished() {
             break;
         }
@@ -516,7 +515,8 @@ fn rt_loop(
                 std::thread::sleep(std::time::Duration::from_secs(3600));
             }
         }
-        // A late tick is counted and skipped, never made up by a burst.
+        // A late tick is counted and skipped on the wire, never made up by a burst (the next
+        // iteration computes it unpublished, to keep time).
         deadline += period;
         overrun = done > deadline;
         if overrun {
