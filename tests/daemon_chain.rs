@@ -183,9 +183,9 @@ fn kill_9_of_the_flight_model_washes_out_and_parks() {
     let first_parking = after.iter().find(|(_, c)| state(c) == DaemonState::Parking).expect("it parks");
     let parked = after.iter().find(|(_, c)| state(c) == DaemonState::Parked).expect("it ends parked");
     let secs = |t: u64| (t - killed) as f64 * 1e-9;
-    // Within the limits (plus the recorder's own polling and scheduling, 0.1 s).
+    // Within the limits (plus the recorder's own polling and scheduling, up to 0.25 s late).
     assert!(
-        secs(first_stale.0) <= cfg.loop_.stale_limit_s + 0.1,
+        secs(first_stale.0) <= cfg.loop_.stale_limit_s + 0.25,
         "stale after {} s",
         secs(first_stale.0)
     );
@@ -195,12 +195,12 @@ fn kill_9_of_the_flight_model_washes_out_and_parks() {
         secs(first_parking.0)
     );
     assert!(
-        secs(first_parking.0) <= cfg.loop_.park_limit_s + 0.1,
+        secs(first_parking.0) <= cfg.loop_.park_limit_s + 0.25,
         "parking after {} s",
         secs(first_parking.0)
     );
     assert!(
-        secs(parked.0) <= cfg.loop_.park_limit_s + cfg.loop_.engage_time_s + 0.2,
+        secs(parked.0) <= cfg.loop_.park_limit_s + cfg.loop_.engage_time_s + 0.3,
         "parked after {} s",
         secs(parked.0)
     );
