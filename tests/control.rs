@@ -100,14 +100,16 @@ fn switching_between_every_pair_of_f_omega_c_and_n_is_bumpless() {
         .map(|(_, c)| c)
         .filter(|c| c.state == DaemonState::Running as u32)
         .collect();
+    // Blends are measured in ticks of time, by sequence number: a tick skipped after an overrun
+    // is not published but is part of the blend.
     let mut names = vec![read_str(&running[0].tuning).to_string()];
-    let mut blend_ticks = 0;
+    let mut blend_start: Option<u64> = None;
     let mut blends = Vec::new();
     for w in running.windows(2) {
         let (a, b) = (w[0], w[1]);
         let flagged = a.status_flags & status_flags::TUNING_TRANSITION != 0;
-        if flagged {
-            blend_ticks += 1;
+        if flagged && blend_start.is_none() {
+            blend_start = Some(a.seq);
         }
         if read_str(&a.tuning) != read_str(&b.tuning) {
             assert!(flagged, "the tuning changed outside a blend at command {}", b.seq);
@@ -118,10 +120,9 @@ fn switching_between_every_pair_of_f_omega_c_and_n_is_bumpless() {
                 b.seq
             );
             names.push(read_str(&b.tuning).to_string());
-            blends.push(blend_ticks);
-            blend_ticks = 0;
+            blends.push(b.seq - blend_start.take().expect("a blend started"));
         } else if !flagged && b.status_flags & status_flags::TUNING_TRANSITION == 0 {
-            assert_eq!(blend_ticks, 0);
+            assert!(blend_start.is_none(), "a blend stopped without a switch at {}", b.seq);
         }
     }
     assert_eq!(
