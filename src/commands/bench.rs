@@ -223,10 +223,23 @@ pub fn loop_lateness(config_path: &std::path::Path, seconds: f64, load_threads: 
     let mut platform = chain.spawn("platform", "platform", &["--report".into(), platform_report.display().to_string()])?;
     let mut daemon = chain.spawn("daemon", "serve", &["--auto-engage".into()])?;
     crate::commands::demo::wait_for_daemon(&chain.prefix, Duration::from_secs(20))?;
+    // The stand-in flight model publishes at the loop's rate from a real-time thread below the
+    // drivers': at normal priority its late wake-ups, not the daemon, set the input age's tail
+    // (docs/realtime.md, "The flight model's own jitter"). Its publish intervals are reported.
+    let fm_stats = dir.join("flight-model.json");
+    let fm_priority = (config.loop_.realtime_priority - 10).max(0);
     let mut fm = chain.spawn(
         "flight model",
         "flight-model",
-        &["--loop".into(), "--scenario".into(), flight.display().to_string()],
+        &[
+            "--loop".into(),
+            "--scenario".into(),
+            flight.display().to_string(),
+            "--realtime-priority".into(),
+            fm_priority.to_string(),
+            "--stats".into(),
+            fm_stats.display().to_string(),
+        ],
     )?;
     let node = crate::runtime::transport::node("hexcue-bench")?;
     let telemetry = crate::runtime::transport::subscriber(&crate::runtime::transport::telemetry(&node, &chain.prefix)?)?;
@@ -287,6 +300,10 @@ pub fn loop_lateness(config_path: &std::path::Path, seconds: f64, load_threads: 
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok())
         .unwrap_or(json!({}));
+    let flight_model: serde_json::Value = std::fs::read_to_string(&fm_stats)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or(json!({}));
     let _ = std::fs::remove_dir_all(&dir);
     // The same tuning's tick in a hot loop in this process, for the in-loop/in-process ratio.
     let geometry = crate::config::geometry::load(&config.geometry)?;
@@ -319,6 +336,10 @@ pub fn loop_lateness(config_path: &std::path::Path, seconds: f64, load_threads: 
         "publish_gaps_over_50ms": last.publish_gaps,
         "loop_thread_minor_faults": faults_after.zip(faults_before).map(|(a, b)| a.saturating_sub(b)),
         "publish_to_receive_us": platform.get("publish_to_receive_us").cloned().unwrap_or(serde_json::Value::Null),
+        "flight_model": {
+            "realtime_priority": fm_priority,
+            "publish_interval_us": flight_model.get("publish_interval_us").cloned().unwrap_or(serde_json::Value::Null),
+        },
         "note": "the daemon's figures are since it started (engage included), HdrHistogram at 3 significant digits; the baseline is a thread of this process sleeping to absolute deadlines at the loop's period, priority and CPUs, over the measured seconds",
     }))
 }

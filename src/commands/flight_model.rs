@@ -12,6 +12,7 @@ use tracing::info;
 use crate::algo::constants::DEG;
 use crate::config::scenario::Scenario;
 use crate::error::{Error, InputError};
+use crate::runtime::latency::Latency;
 use crate::runtime::protocol::AircraftState;
 use crate::runtime::rt;
 use crate::runtime::transport;
@@ -58,20 +59,23 @@ impl Faults {
     }
 }
 
-/// What the stand-in did, for the soak report.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+/// What the stand-in did, for the soak report and the loop bench.
+#[derive(Debug, Clone, Default)]
 pub struct FlightModelStats {
     pub published: u64,
     pub nan_bursts: u64,
     pub absurd_bursts: u64,
     pub seq_back: u64,
     pub laps: u64,
+    /// The time between one publish and the next, ns: the stand-in's own regularity, which bounds
+    /// the daemon's input age (a sample published late misses the tick it was meant for).
+    pub publish_interval: Latency,
 }
 
 impl FlightModelStats {
     pub fn to_json(&self) -> serde_json::Value {
         json!({"published": self.published, "nan_bursts": self.nan_bursts, "absurd_bursts": self.absurd_bursts,
-               "seq_back": self.seq_back, "laps": self.laps})
+               "seq_back": self.seq_back, "laps": self.laps, "publish_interval_us": self.publish_interval.summary_us()})
     }
 }
 
@@ -119,6 +123,7 @@ pub fn run(
     let mut burst_nan = 0;
     let mut burst_absurd = 0;
     let mut burst_back = 0;
+    let mut last_publish_ns = 0;
     'outer: loop {
         for scenario in scenarios {
             let t0 = scenario.rows[0].t_s;
@@ -170,6 +175,10 @@ pub fn run(
                 state.publish_monotonic_ns = rt::now_ns();
                 if transport::send(&publisher, state) {
                     stats.published += 1;
+                    if last_publish_ns > 0 {
+                        stats.publish_interval.record(state.publish_monotonic_ns - last_publish_ns);
+                    }
+                    last_publish_ns = state.publish_monotonic_ns;
                 }
             }
             // The next lap starts one row interval after this one's last row.
@@ -202,6 +211,11 @@ pub struct Args {
     /// Keep a JSON file of what was published and injected up to date.
     #[arg(long, value_name = "JSON")]
     pub stats: Option<std::path::PathBuf>,
+    /// Publish from a SCHED_FIFO thread at this priority, memory locked (0: the normal
+    /// scheduler). A flight model at normal priority beside the daemon's real-time threads wakes
+    /// late now and then, and the sample it publishes late misses its tick (docs/realtime.md).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub realtime_priority: i32,
     #[command(flatten)]
     pub config: crate::commands::ConfigArg,
     #[command(flatten)]
@@ -221,6 +235,21 @@ pub fn main(a: &Args) -> Result<(), Error> {
         }
     }
     let scenarios = a.scenario.iter().map(|p| Scenario::load(p)).collect::<Result<Vec<_>, _>>()?;
+    if !(0..=99).contains(&a.realtime_priority) {
+        return Err(
+            InputError::new("command line", format!("must be 0-99, found {}", a.realtime_priority))
+                .field("--realtime-priority")
+                .into(),
+        );
+    }
+    if a.realtime_priority > 0 {
+        if let Err(e) = rt::lock_memory() {
+            tracing::warn!("memory locking refused ({e}); publishing on");
+        }
+        if let Err(e) = rt::set_realtime_priority(a.realtime_priority) {
+            tracing::warn!("SCHED_FIFO {} refused ({e}); publishing at normal priority", a.realtime_priority);
+        }
+    }
     let stop = crate::commands::stop_flag()?;
     let result = run(
         &a.prefix.resolve(&config),

@@ -9,9 +9,13 @@
 //! loop keeps ticking on the last sample, and a silence beyond the stale limit washes out as any
 //! other.
 //!
-//! The thread wakes [`INPUT_LEAD_NS`] before each of the loop's deadlines, takes the newest
-//! sample, and keeps taking until the deadline, so the loop's tick sees a sample at most a few
-//! microseconds older than one it would have taken itself. It hands it over through a seqlock.
+//! The thread takes the newest sample every [`INPUT_POLL_NS`] between the loop's deadlines, and
+//! from [`INPUT_LEAD_NS`] before each deadline it keeps taking until the deadline, so the loop's
+//! tick sees a sample at most a few microseconds older than one it would have taken itself. It
+//! hands it over through a seqlock. The polls between deadlines are what make a late wake of this
+//! thread harmless: with only the window before the deadline, a wake later than the lead (1 % of
+//! them on the VM of docs/performance.md) left the loop the sample taken a whole period before,
+//! and a command a period older than it needed to be.
 
 use std::sync::atomic::Ordering;
 
@@ -24,6 +28,10 @@ use crate::runtime::{rt, transport};
 /// How long before the loop's deadline the input thread starts taking samples, ns: before the
 /// loop's warm-up (`loop.spin_us`) needs one.
 pub const INPUT_LEAD_NS: u64 = 80_000;
+
+/// How often the input thread takes the newest sample between deadlines, ns: the most a sample
+/// can have waited when this thread wakes too late for the window before a deadline.
+pub const INPUT_POLL_NS: u64 = 200_000;
 
 /// The newest sample, and how many the thread has taken (0: none yet).
 #[derive(Debug, Clone, Copy, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
@@ -117,12 +125,18 @@ pub(super) fn run(prefix: &str, shared: &Shared, ready: std::sync::mpsc::Sender<
     let mut handled = 0u64;
     while !shared.loop_done.load(Ordering::Acquire) {
         let deadline = shared.next_deadline_ns.load(Ordering::Acquire);
+        let now = rt::now_ns();
         if deadline == 0 || deadline == handled {
             input.take(shared);
-            rt::sleep_until(rt::now_ns() + 500_000);
+            rt::sleep_until(now + INPUT_POLL_NS);
             continue;
         }
-        rt::sleep_until(deadline.saturating_sub(INPUT_LEAD_NS));
+        let window = deadline.saturating_sub(INPUT_LEAD_NS);
+        if now < window {
+            input.take(shared);
+            rt::sleep_until(window.min(now + INPUT_POLL_NS));
+            continue;
+        }
         // Keep the newest until the deadline: a sample published in the lead still makes it.
         while rt::now_ns() < deadline {
             input.take(shared);
