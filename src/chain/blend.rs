@@ -252,6 +252,11 @@ impl MdaStage {
         self.active().mda.params()
     }
 
+    /// The solve time of an MPC solution the active tuning first saw on the last tick, s.
+    pub fn mpc_solve_s(&self) -> Option<f64> {
+        self.active().mpc.as_ref().and_then(|m| m.new_solve_s)
+    }
+
     /// The last tick's command came (in part, during a blend) from an MPC's fallback.
     pub fn fell_back(&self) -> bool {
         self.fell_back

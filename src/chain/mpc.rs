@@ -12,7 +12,7 @@
 //! A copy of an MPC motion (the loop's cache-warming shadow, the spare slot of the blend) is
 //! detached from the solver: it never hands over a request, and falls back.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 use std::sync::Arc;
 use std::thread::Thread;
 use std::time::{Duration, Instant};
@@ -33,6 +33,17 @@ pub enum SolveWait {
     /// Until the solve comes, whatever it takes (replay, bench, tests): the same flight gives the
     /// same commands on any machine.
     Complete,
+}
+
+/// The SCHED_FIFO priority of the solver threads started from now on (0: as the thread that
+/// builds the motion). The daemon sets it below its drivers' and bridges' and above the flight
+/// model's: a solve the flight model or a build can preempt misses its budget, and a solver that
+/// preempts a driver delays the commands on their way out.
+static SOLVER_PRIORITY: AtomicI32 = AtomicI32::new(0);
+
+/// Set the priority of the solver threads of the MPC motions built from now on.
+pub fn set_solver_priority(priority: i32) {
+    SOLVER_PRIORITY.store(priority.clamp(0, 99), Ordering::Relaxed);
 }
 
 /// Offline, a solve that has not come in this long is taken as lost (the solver's thread died).
@@ -65,6 +76,10 @@ pub struct MpcMotion {
     pub last_solution: Solution,
     /// The last tick fell back.
     pub fell_back: bool,
+    /// The solve time of a solution first seen on the last tick (its own or, late, an earlier
+    /// tick's), s: what the telemetry's histogram counts, late solves included.
+    pub new_solve_s: Option<f64>,
+    seen_seq: u64,
 }
 
 impl Clone for MpcMotion {
@@ -77,6 +92,8 @@ impl Clone for MpcMotion {
             budget: self.budget,
             last_solution: self.last_solution,
             fell_back: self.fell_back,
+            new_solve_s: None,
+            seen_seq: self.seen_seq,
         }
     }
 }
@@ -119,6 +136,8 @@ impl MpcMotion {
             budget: Duration::from_secs_f64(tuning.budget_ms.max(0.0) * 1e-3),
             last_solution: Solution::default(),
             fell_back: false,
+            new_solve_s: None,
+            seen_seq: 0,
         }
     }
 
@@ -132,6 +151,7 @@ impl MpcMotion {
     pub fn tick(&mut self, fallback: &mut Mda, f: &Vector3<f64>, w: &Vector3<f64>) -> MdaOutput {
         let mda = fallback.tick(f, w);
         let request = self.core.begin(f, w);
+        self.new_solve_s = None;
         let got = match &mut self.link {
             Some(link) if !self.core.forced_miss() => {
                 *link.requests.input_buffer_mut() = request;
@@ -142,7 +162,7 @@ impl MpcMotion {
                     SolveWait::Budget => self.budget,
                     SolveWait::Complete => COMPLETE_LIMIT,
                 };
-                loop {
+                let came = loop {
                     link.solutions.update();
                     let s = link.solutions.peek_output_buffer();
                     if s.seq == request.seq {
@@ -153,7 +173,13 @@ impl MpcMotion {
                         break false;
                     }
                     std::hint::spin_loop();
+                };
+                let s = link.solutions.peek_output_buffer();
+                if s.seq != 0 && s.seq != self.seen_seq {
+                    self.seen_seq = s.seq;
+                    self.new_solve_s = Some(s.solve_time_s);
                 }
+                came
             }
             _ => false,
         };
@@ -179,6 +205,12 @@ impl MpcMotion {
 
 /// The solver's thread: sleep until woken, solve the newest request, hand the solution over.
 fn solve_loop(mut solver: QpSolver, mut requests: Output<Request>, mut solutions: Input<Solution>, stop: Arc<AtomicBool>) {
+    let priority = SOLVER_PRIORITY.load(Ordering::Relaxed);
+    if priority > 0 {
+        if let Err(e) = crate::runtime::rt::set_realtime_priority(priority) {
+            tracing::warn!("the MPC's solver: SCHED_FIFO {priority} refused ({e}); solving at normal priority");
+        }
+    }
     let mut last = u64::MAX;
     loop {
         if stop.load(Ordering::Acquire) {

@@ -1,7 +1,8 @@
 //! `hexcue bench --json`: the cost of one tick of each algorithm variant, measured in-process.
 //!
 //! One tick is the whole pipeline (validation, MDA, buffet, kinematics, limiter) on the demo
-//! flight. The adaptive case has every one of its sixteen parameters adapting.
+//! flight. The adaptive case has every one of its sixteen parameters adapting. The MPC case waits
+//! for each tick's solve, whose own time is reported beside (`mpc`).
 
 use serde_json::json;
 
@@ -57,9 +58,23 @@ pub fn run(config: &Config, geometry: &Geometry, ticks: usize) -> Result<serde_j
             json!({"p50": times.quantile(0.5), "p99": times.quantile(0.99), "p99.9": times.quantile(0.999), "max": times.max()}),
         );
     }
+    let mpc = mpc_ticks(config, geometry, ticks.min(MPC_TICKS))?;
+    out.insert(
+        "mpc".to_string(),
+        json!({"p50": mpc.tick.quantile(0.5), "p99": mpc.tick.quantile(0.99), "p99.9": mpc.tick.quantile(0.999), "max": mpc.tick.max()}),
+    );
     Ok(json!({
         "budget_ns": config.period_ns(),
         "tick_ns": out,
+        "mpc": {
+            "tuning": "mpc",
+            "ticks": mpc.tick.count(),
+            "solve_us": mpc.solve.summary_us(),
+            "iterations": {"p50": mpc.iterations.quantile(0.5), "p99": mpc.iterations.quantile(0.99), "max": mpc.iterations.max()},
+            "not_solved": mpc.not_solved,
+            "solver_priority": mpc.solver_priority,
+            "note": "the shipped mpc tuning on the demo flight, every tick waiting for its solve (no budget); solve: the solver thread's wall time from the tick's request to its solution, at the daemon's solver priority; the goal is p99 <= 1500 us, max <= 3000 us",
+        },
         "ticks_per_variant": ticks,
         "note": "the daemon's per-tick function (validation, MDA, buffet, cab motion, perception and vestibular model, kinematics, limiter, state machine) on the demo flight, in a hot loop after a second's warm-up, HdrHistogram; includes ~20 ns of clock reads",
         "cpus": std::thread::available_parallelism().map_or(0, |n| n.get()),
@@ -88,6 +103,62 @@ pub fn omct_seconds(config: &Config, geometry: &Geometry) -> Result<serde_json::
         );
     }
     Ok(serde_json::Value::Object(out))
+}
+
+/// Ticks of the MPC timed by the bench at most: a tick costs about a millisecond.
+pub const MPC_TICKS: usize = 5400;
+
+/// What the bench measures of the MPC.
+pub struct MpcTicks {
+    /// The whole tick, solve included, ns.
+    pub tick: crate::runtime::latency::Latency,
+    /// The solver thread's time from request to solution, ns.
+    pub solve: crate::runtime::latency::Latency,
+    pub iterations: crate::runtime::latency::Latency,
+    /// Solves that ended other than solved (iteration cap, infeasible): the tick fell back.
+    pub not_solved: u64,
+    pub solver_priority: i32,
+}
+
+/// `ticks` ticks of the shipped `mpc` tuning on the demo flight, each waiting for its solve, the
+/// solver at the daemon's priority for it.
+pub fn mpc_ticks(config: &Config, geometry: &Geometry, ticks: usize) -> Result<MpcTicks, Error> {
+    let solver_priority = crate::runtime::daemon::mpc_solver_priority(&config.loop_);
+    let tuning = Tuning::load("mpc", &config.tuning_dir, &[])?;
+    let flight = Scenario::parse("demo", DEMO_SCENARIO_CSV)?;
+    let samples: Vec<_> = flight
+        .ticks(config.dt_s())
+        .enumerate()
+        .map(|(k, (t, r))| sample_of(k as u64 + 1, t, r.specific_force, r.body_rates, r.alpha_deg, r.flap_deg))
+        .collect();
+    // The solver thread starts with the motion: at the daemon's priority for it, as in serve.
+    crate::chain::mpc::set_solver_priority(solver_priority);
+    let mut core = replay_core(&tuning, config, geometry, &samples[0]);
+    crate::chain::mpc::set_solver_priority(0);
+    let period = config.period_ns();
+    let mut m = MpcTicks {
+        tick: crate::runtime::latency::Latency::new(),
+        solve: crate::runtime::latency::Latency::new(),
+        iterations: crate::runtime::latency::Latency::new(),
+        not_solved: 0,
+        solver_priority,
+    };
+    for k in 0..ticks {
+        let s = &samples[k % samples.len()];
+        let t0 = now_ns();
+        std::hint::black_box(core.tick(k as u64 * period, Some((s, 0)), false));
+        m.tick.record(now_ns() - t0);
+        if let Some(solve_s) = core.chain.motion.mpc_solve_s() {
+            m.solve.record((solve_s * 1e9) as u64);
+        }
+        if let Some(mpc) = core.chain.motion.active().mpc.as_ref() {
+            m.iterations.record(u64::from(mpc.last_solution.iterations));
+            if mpc.last_solution.outcome != crate::algo::mpc::Outcome::Solved {
+                m.not_solved += 1;
+            }
+        }
+    }
+    Ok(m)
 }
 
 /// `ticks` ticks of `tuning` through the daemon's per-tick function on the demo flight, in a hot
@@ -412,6 +483,14 @@ pub fn main(a: &Args) -> Result<(), Error> {
                 v["p50"], v["p99"], v["max"]
             ));
         }
+        let solve = &r["mpc"]["solve_us"];
+        crate::commands::say(&format!(
+            "the mpc tuning's solve (goal p99 1500 us, max 3000 us): p50 {:.0} us  p99 {:.0} us  max {:.0} us, {} not solved",
+            solve["p50"].as_f64().unwrap_or(f64::NAN),
+            solve["p99"].as_f64().unwrap_or(f64::NAN),
+            solve["max"].as_f64().unwrap_or(f64::NAN),
+            r["mpc"]["not_solved"]
+        ));
         crate::commands::say("the whole offline OMCT of one tuning (goal 10 s):");
         for (name, v) in r["omct_s"].as_object().into_iter().flatten() {
             crate::commands::say(&format!(

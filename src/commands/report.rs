@@ -21,15 +21,23 @@ use crate::config::tuning::{Algorithm, Tuning};
 use crate::config::Config;
 use crate::error::{io_error, Error, InputError};
 
-/// The four tunings of a thesis scenario (1-6): its F, Ω and C cases and N (Section 7.1.3).
+/// The tunings of a thesis scenario (1-6): its F, Ω and C cases and N (Section 7.1.3), and the
+/// model predictive cueing beside them (`mpc`, docs/mpc.md).
 pub fn scenario_tunings(scenario: u8) -> Vec<String> {
     vec![
         format!("s{scenario}-f"),
         format!("s{scenario}-omega"),
         format!("s{scenario}-c"),
         "n".to_string(),
+        "mpc".to_string(),
     ]
 }
+
+/// What the filter fidelity criteria and the OMCT say of an MPC tuning: nothing they can
+/// measure. Its constraints make it non-linear, so it has no transfer function; the channel
+/// tables of its file are its fallback's, not what it cues with.
+const MPC_NOT_FILTERED: &str = "model predictive cueing: no linear filters (its constraints make it non-linear), so no fidelity region; \
+     the channel tables in its file are its fallback's (docs/mpc.md)";
 
 /// The case a tuning stands for: "F", "Ω", "C" or "N" for the thesis's stems (`sK-f`,
 /// `sK-omega`, `sK-c`, `n`), else the tuning's name.
@@ -109,10 +117,19 @@ pub fn write_report_with(
     std::fs::create_dir_all(&tmp).map_err(|e| io_error(&tmp, e))?;
     let images = draw_all(&tmp, &scenario, tunings, &labels, &runs, &baseline, &adapted, criteria);
     // The OMCT is of the tunings, not of the scenario: beside the fidelity criteria it measures.
+    // An MPC has no transfer function for the OMCT to measure (and its time-domain test would
+    // take minutes): its row says so instead.
+    let (omct_tunings, omct_labels): (Vec<Tuning>, Vec<String>) = tunings
+        .iter()
+        .zip(&labels)
+        .filter(|(t, _)| t.algorithm != Algorithm::Mpc)
+        .map(|(t, l)| (t.clone(), l.clone()))
+        .unzip();
     let omct_section = match (&images, omct) {
+        (Ok(_), Some(_)) if omct_tunings.is_empty() => None,
         (Ok(_), Some(selection)) => Some(crate::commands::omct::report::report_section(
-            tunings,
-            &labels,
+            &omct_tunings,
+            &omct_labels,
             config,
             &geometry,
             &tmp.join("omct"),
@@ -173,7 +190,9 @@ fn draw_all(
         Ok(())
     };
     // The diagrams leave out tunings that do not move (case N sits at the origin).
-    let moving: Vec<usize> = (0..tunings.len()).filter(|&i| tunings[i].algorithm != Algorithm::None).collect();
+    let moving: Vec<usize> = (0..tunings.len())
+        .filter(|&i| !matches!(tunings[i].algorithm, Algorithm::None | Algorithm::Mpc))
+        .collect();
     if !moving.is_empty() {
         let cases: Vec<fidelity::Case<'_>> = moving.iter().map(|&i| (labels[i].as_str(), &baseline[i])).collect();
         let p = dir.join("sinacori_baseline.png");
@@ -301,6 +320,14 @@ fn fidelity_table(title: &str, tunings: &[Tuning], labels: &[String], reports: &
     h.push_str("<th>roll, 3-D</th><th>false lateral cue<br>(m/s&sup2; per rad)</th></tr>\n");
     for ((t, l), r) in tunings.iter().zip(labels).zip(reports) {
         h.push_str(&format!("<tr><td>{}</td><td>{}</td>", esc(l), esc(&t.name)));
+        if t.algorithm == Algorithm::Mpc {
+            h.push_str(&format!(
+                "<td class=\"not-filtered\" colspan=\"{}\">{}</td></tr>\n",
+                Channel::ALL.len() + 2,
+                esc(MPC_NOT_FILTERED)
+            ));
+            continue;
+        }
         for c in Channel::ALL {
             h.push_str(&region_cell(r.region(c), r.response(c)));
         }
@@ -428,6 +455,14 @@ fn page(
     }
     if let Some(section) = omct {
         h.push_str(section);
+        for (t, l) in tunings.iter().zip(labels).filter(|(t, _)| t.algorithm == Algorithm::Mpc) {
+            h.push_str(&format!(
+                "<p class=\"not-filtered\">{} ({}): OMCT not run. {}</p>\n",
+                esc(l),
+                esc(&t.name),
+                esc(MPC_NOT_FILTERED)
+            ));
+        }
     }
     h.push_str("</body>\n</html>\n");
     h

@@ -183,3 +183,70 @@ fn switches_between_the_mpc_and_its_fallback_keep_the_legs_inside_their_limits()
         }
     }
 }
+
+/// The row of docs/mpc.md's comparison table for a tuning's replay of an upset, formatted as the
+/// table prints it.
+fn comparison_row(scenario: &str, tuning: &str) -> String {
+    let cfg = common::config();
+    let geometry = common::geometry();
+    let t = common::tuning(tuning, &[]);
+    let flight = Scenario::load(&common::root().join(format!("scenarios/{scenario}.csv"))).unwrap();
+    let run = hexcue::commands::replay::run(&t, &cfg, &geometry, &flight, false);
+    let s = &run.summary;
+    let (v, m) = (&s["vestibular"], &s["max_abs"]);
+    let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
+    format!(
+        "| {scenario} | {tuning} | {:.2} | {:.2} | {:.1} | {:.1} | {:.3}, {:.3}, {:.3} | {:.1}, {:.1}, {:.1} | {} |",
+        f(&v["specific_force_error_rms_mps2"]),
+        f(&v["angular_rate_error_rms_degps"]),
+        f(&v["false_cue_s"]),
+        f(&s["perception_error"]["rms"]),
+        f(&m["x_m"]),
+        f(&m["y_m"]),
+        f(&m["z_m"]),
+        f(&m["roll_deg"]),
+        f(&m["pitch_deg"]),
+        f(&m["yaw_deg"]),
+        s["limit_flag_ticks"].as_u64().unwrap_or(0)
+    )
+}
+
+#[test]
+fn the_comparison_table_of_docs_mpc_md_is_what_the_replays_give() {
+    // Test 4 of the issue, whichever way the comparison comes out: every row of the table (F,
+    // Omega, C and mpc on each upset) is recomputed from a replay and must read the same. In CI
+    // one upset (the table's s4 rows: a QP a tick for 70 s of flight); all six with
+    // HEXCUE_MPC_FULL=1.
+    let doc = std::fs::read_to_string(common::root().join("docs/mpc.md")).unwrap();
+    let upsets: Vec<&str> = if std::env::var_os("HEXCUE_MPC_FULL").is_some() {
+        UPSETS.to_vec()
+    } else {
+        vec!["s4-rudder-hardover"]
+    };
+    let wanted: Vec<(String, String)> = upsets
+        .iter()
+        .flat_map(|&name| {
+            let k = &name[1..2];
+            [format!("s{k}-f"), format!("s{k}-omega"), format!("s{k}-c"), "mpc".to_string()].map(move |t| (name.to_string(), t))
+        })
+        .collect();
+    let rows: Vec<String> = std::thread::scope(|scope| {
+        let runs: Vec<_> = wanted.iter().map(|(s, t)| scope.spawn(move || comparison_row(s, t))).collect();
+        runs.into_iter().map(|r| r.join().expect("a replay panicked")).collect()
+    });
+    let all = rows.join("\n");
+    for ((scenario, tuning), row) in wanted.iter().zip(&rows) {
+        let prefix = format!("| {scenario} | {tuning} |");
+        let in_doc: Vec<&str> = doc.lines().filter(|l| l.starts_with(&prefix)).collect();
+        assert_eq!(
+            in_doc.len(),
+            1,
+            "docs/mpc.md has {} rows for {scenario}, {tuning}; the replays give:\n{all}",
+            in_doc.len()
+        );
+        assert_eq!(
+            in_doc[0], row,
+            "docs/mpc.md's row for {scenario}, {tuning} is not what the replay gives; the replays give:\n{all}"
+        );
+    }
+}

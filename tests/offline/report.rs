@@ -16,7 +16,7 @@ fn images(html: &str) -> Vec<&str> {
 fn report_for_the_demo_scenario_has_every_tuning() {
     let config = common::config();
     let names = report::scenario_tunings(4);
-    assert_eq!(names, ["s4-f", "s4-omega", "s4-c", "n"]);
+    assert_eq!(names, ["s4-f", "s4-omega", "s4-c", "n", "mpc"]);
     let mut tunings: Vec<_> = names.iter().map(|n| common::tuning(n, &[])).collect();
     tunings.push(common::tuning("classical-s4", &[]));
     let tmp = tempfile::tempdir().unwrap();
@@ -49,6 +49,21 @@ fn report_for_the_demo_scenario_has_every_tuning() {
     for label in ["<td>F</td>", "<td>Ω</td>", "<td>C</td>", "<td>N</td>", "<td>classical-s4</td>"] {
         assert!(html.contains(label), "{label}");
     }
+    // The MPC beside them: no filters for the fidelity tables, no OMCT, and its replay and
+    // perceived-motion rows.
+    assert_eq!(
+        html.matches("<td class=\"not-filtered\"").count(),
+        2,
+        "the MPC's row in both fidelity tables says it has no filters"
+    );
+    assert!(
+        html.contains("mpc (mpc): OMCT not run."),
+        "the OMCT section names the MPC it leaves out"
+    );
+    assert!(
+        html.contains("<td class=\"case\">mpc</td><td class=\"tuning\">mpc</td>"),
+        "the perceived-motion table has the MPC's row"
+    );
     for heading in [
         "Fidelity of the baseline filters",
         "Maximum fidelity during adaptation",
@@ -64,8 +79,12 @@ fn report_for_the_demo_scenario_has_every_tuning() {
     // Sinacori regions, the false lateral cue by the 3-D criteria.
     let omct = &html[html.find("<h2>Objective Motion Cueing Test").expect("an OMCT section")..];
     let rows = omct.matches("<tr><td>").count();
-    let adaptive = tunings.iter().filter(|t| t.adapts()).count();
-    assert_eq!(rows, tunings.len() + adaptive);
+    let measured: Vec<_> = tunings
+        .iter()
+        .filter(|t| t.algorithm != hexcue::config::tuning::Algorithm::Mpc)
+        .collect();
+    let adaptive = measured.iter().filter(|t| t.adapts()).count();
+    assert_eq!(rows, measured.len() + adaptive, "the MPC has no OMCT row");
     assert_eq!(omct.matches("<td>frozen</td>").count(), adaptive);
     assert_eq!(omct.matches("<td>free</td>").count(), adaptive);
     assert!(omct.contains("has no transfer function"));

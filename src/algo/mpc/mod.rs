@@ -60,10 +60,10 @@ pub struct MpcTuning {
 impl Default for MpcTuning {
     fn default() -> Self {
         Self {
-            blocks: vec![1, 2, 4, 8, 16, 32, 48, 72],
+            blocks: vec![1, 3, 9, 27, 60, 90],
             budget_ms: 1.5,
             max_iter: 30,
-            tolerance: 1e-7,
+            tolerance: 1e-6,
             kf: [0.6; 3],
             kw: [0.6; 3],
             w_force: [1.0, 1.0, 1.0],

@@ -463,8 +463,15 @@ impl QpSolver {
         Self { qp, solver }
     }
 
-    /// Solve the QP of `request` into `out`.
+    /// Solve the QP of `request` into `out`; `out.solve_time_s` is the wall time of the whole
+    /// (building the tick's data and the solve), on this thread's clock.
     pub fn solve(&mut self, request: &Request, out: &mut Solution) {
+        let started = std::time::Instant::now();
+        self.solve_untimed(request, out);
+        out.solve_time_s = started.elapsed().as_secs_f64();
+    }
+
+    fn solve_untimed(&mut self, request: &Request, out: &mut Solution) {
         self.qp.update(request);
         let ok = self.solver.update_q(&self.qp.q).is_ok()
             && self.solver.update_b(&self.qp.b).is_ok()
@@ -483,7 +490,6 @@ impl QpSolver {
             _ => Outcome::Failed,
         };
         out.iterations = s.iterations;
-        out.solve_time_s = s.solve_time;
         let nv = self.qp.variables();
         let m = self.qp.rows();
         out.u[..nv].copy_from_slice(&s.x[..nv]);

@@ -61,6 +61,8 @@ pub struct TickTiming {
     pub woke_ns: u64,
     /// The compute time of the previous tick (wake to hand-over), ns; 0 for the first.
     pub previous_compute_ns: u64,
+    /// An MPC solve time the tick first saw, ns (0: none, not an MPC tuning).
+    pub mpc_solve_ns: u64,
 }
 
 /// One command handed to the wire, with the timing of the tick that made it.
@@ -141,6 +143,7 @@ pub fn prepare(config: &Config) -> Result<(BTreeMap<String, Tuning>, Geometry), 
 /// Run the daemon until SIGINT or SIGTERM has parked the platform.
 pub fn serve(config: &Config, options: &ServeOptions) -> Result<(), Error> {
     let started_ns = rt::now_ns();
+    crate::chain::mpc::set_solver_priority(mpc_solver_priority(&config.loop_));
     let (tunings, geometry) = prepare(config)?;
     let shared = Arc::new(Shared::default());
     {
@@ -241,6 +244,16 @@ pub fn serve(config: &Config, options: &ServeOptions) -> Result<(), Error> {
 /// Real-time settings for the calling thread: the loop's, and the wire thread's (which publishes
 /// right after the loop computes, so it gets the same priority and CPUs). Memory locking is
 /// process-wide and done once, by the loop.
+/// The SCHED_FIFO priority of an MPC tuning's solver thread: below the drivers' and bridges'
+/// (loop - 5), above the stand-in flight model's (loop - 10); 0 when the loop itself has none.
+pub fn mpc_solver_priority(l: &LoopConfig) -> i32 {
+    if l.realtime_priority > 0 {
+        (l.realtime_priority - 8).max(1)
+    } else {
+        0
+    }
+}
+
 pub(crate) fn apply_realtime(l: &LoopConfig, lock_memory: bool) {
     if lock_memory && l.lock_memory {
         if let Err(e) = rt::lock_memory() {

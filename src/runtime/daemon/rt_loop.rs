@@ -141,6 +141,7 @@ impl RtLoop {
                 deadline_ns,
                 woke_ns,
                 previous_compute_ns: self.previous_compute_ns,
+                mpc_solve_ns: self.core.chain.motion.mpc_solve_s().map_or(0, |s| (s * 1e9) as u64),
             },
         });
 

@@ -125,6 +125,8 @@ pub struct Wire {
     pub lateness: Latency,
     /// Input age at publish: the flight model's publish to the daemon's.
     pub input_age: Latency,
+    /// An MPC tuning's solve times (docs/mpc.md), each solve once, late ones included.
+    pub mpc_solve: Latency,
     pub gaps: PublishGaps,
     /// Every gap, for the exit report (bounded).
     pub gap_log: Vec<PublishGap>,
@@ -150,6 +152,7 @@ impl Wire {
             compute: Latency::new(),
             lateness: Latency::new(),
             input_age: Latency::new(),
+            mpc_solve: Latency::new(),
             gaps: PublishGaps::new(start_ns),
             gap_log: Vec::with_capacity(GAP_LOG_LIMIT),
             published: 0,
@@ -193,6 +196,9 @@ impl Wire {
             let at_tick = (command.input_age_s * 1e9) as u64;
             self.input_age.record(at_tick + now.saturating_sub(timing.woke_ns));
         }
+        if timing.mpc_solve_ns > 0 {
+            self.mpc_solve.record(timing.mpc_solve_ns);
+        }
         self.published += 1;
         if let Some(gap) = self.gaps.published(now, timing, command.status_flags) {
             if self.gap_log.len() < GAP_LOG_LIMIT {
@@ -215,6 +221,7 @@ impl Wire {
         t.lateness_p999_ns = self.lateness.quantile(0.999);
         t.input_age = self.input_age.percentiles();
         t.input_age_p999_ns = self.input_age.quantile(0.999);
+        t.mpc_solve = self.mpc_solve.percentiles();
         t.publish_gaps = self.gaps.count;
         if let Some(g) = self.gaps.last {
             t.last_gap_ns = g.gap_ns;
@@ -239,6 +246,7 @@ impl Wire {
             "tick_compute_us": with_buckets(&self.compute),
             "wakeup_lateness_us": with_buckets(&self.lateness),
             "input_age_us": with_buckets(&self.input_age),
+            "mpc_solve_us": with_buckets(&self.mpc_solve),
             "publish_gaps": self.gap_log.iter().map(|g| serde_json::json!({
                 "end_s": rel(g.end_ns), "end_monotonic_ns": g.end_ns, "gap_s": g.gap_ns as f64 * 1e-9, "cause": g.cause.name()})).collect::<Vec<_>>(),
         })
@@ -311,6 +319,7 @@ mod tests {
             deadline_ns: deadline,
             woke_ns: deadline + late,
             previous_compute_ns: compute,
+            mpc_solve_ns: 0,
         }
     }
 
