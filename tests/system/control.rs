@@ -54,9 +54,14 @@ fn switching_between_every_pair_of_f_omega_c_and_n_is_bumpless() {
     let config = test_config(dir.path(), &common::root().join("config/tunings"));
     let prefix = unique_prefix("switch");
     let report = dir.path().join("platform.json");
+    let daemon_report = dir.path().join("daemon.json");
     let rec = record(&prefix);
     let mut platform = spawn_with(&["platform", "--report", report.to_str().unwrap()], &prefix, &config);
-    let mut daemon = spawn_with(&["serve", "--auto-engage"], &prefix, &config);
+    let mut daemon = spawn_with(
+        &["serve", "--auto-engage", "--report", daemon_report.to_str().unwrap()],
+        &prefix,
+        &config,
+    );
     wait_for_daemon(&prefix);
     // A steady input: the coordinated 30 deg turn, looped.
     let turn = common::root().join("scenarios/coordinated-turn.csv");
@@ -65,13 +70,18 @@ fn switching_between_every_pair_of_f_omega_c_and_n_is_bumpless() {
     wait_running(&mut client);
     std::thread::sleep(Duration::from_secs(2));
 
-    // An Eulerian circuit of the complete directed graph on F, Omega, C, N: every ordered pair once.
+    // An Eulerian circuit of the complete directed graph on F, Omega, C, N: every ordered pair
+    // once; then to the MPC (`ctl tuning mpc`) and from it.
     let path = [
-        "s1-f", "s1-omega", "s1-c", "n", "s1-f", "s1-c", "s1-omega", "n", "s1-omega", "s1-f", "n", "s1-c", "s1-f",
+        "s1-f", "s1-omega", "s1-c", "n", "s1-f", "s1-c", "s1-omega", "n", "s1-omega", "s1-f", "n", "s1-c", "s1-f", "mpc", "s1-c",
     ];
     let mut pairs = std::collections::BTreeSet::new();
     for w in path.windows(2) {
         pairs.insert((w[0], w[1]));
+        if w[0] == "mpc" {
+            // A second of the MPC on its own before leaving it.
+            std::thread::sleep(Duration::from_secs(1));
+        }
         switch(&mut client, w[1]);
         // Wait for the blend to end, then check status names the new tuning.
         let start = Instant::now();
@@ -84,7 +94,7 @@ fn switching_between_every_pair_of_f_omega_c_and_n_is_bumpless() {
             std::thread::sleep(Duration::from_millis(20));
         }
     }
-    assert_eq!(pairs.len(), 12);
+    assert_eq!(pairs.len(), 14);
     std::thread::sleep(Duration::from_millis(200));
     daemon.signal(libc::SIGTERM);
     assert_eq!(daemon.wait(20.0).unwrap().0.code(), Some(0));
@@ -160,6 +170,21 @@ fn switching_between_every_pair_of_f_omega_c_and_n_is_bumpless() {
     ] {
         assert_eq!(report[key], 0, "{key}: {report}");
     }
+    // The MPC solved while it ran: its solves are in the telemetry and the daemon's report (a
+    // tick whose solve missed the budget is flagged bit 64 and counted; how many depends on the
+    // machine, so it is shown, not asserted).
+    let on_mpc: Vec<_> = running.iter().filter(|c| read_str(&c.tuning) == "mpc").collect();
+    assert!(!on_mpc.is_empty(), "commands named mpc");
+    let fell_back = on_mpc.iter().filter(|c| c.status_flags & status_flags::MPC_FALLBACK != 0).count();
+    eprintln!("mpc: {} commands, {fell_back} from the fallback", on_mpc.len());
+    let solved = r.telemetry.iter().map(|(_, t)| t.mpc_solve.max_ns).max().unwrap_or(0);
+    assert!(solved > 0, "the telemetry's mpc_solve saw a solve");
+    let daemon_report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&daemon_report).unwrap()).unwrap();
+    assert!(
+        daemon_report["mpc_solve_us"]["count"].as_u64().unwrap_or(0) > 0,
+        "the daemon's report counts the MPC's solves: {}",
+        daemon_report["mpc_solve_us"]
+    );
 }
 
 #[test]
