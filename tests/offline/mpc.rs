@@ -44,17 +44,29 @@ fn run_ticks(
 #[test]
 fn on_every_upset_the_mpc_commands_only_poses_the_limiter_lets_through() {
     // The six upsets side by side (a QP a tick: each run keeps a core busy). In CI the first 20 s
-    // of each (entry, upset and the start of the recovery); every tick of every upset with
-    // HEXCUE_MPC_FULL=1 (minutes on two cores; docs/mpc.md has that run's result).
-    let ticks = if std::env::var_os("HEXCUE_MPC_FULL").is_some() {
-        usize::MAX
+    // of each (entry, upset and the start of the recovery); every tick of every shipped scenario
+    // (the upsets, the sweeps, the demo, ...) with HEXCUE_MPC_FULL=1 (minutes on two cores;
+    // docs/mpc.md has that run's result).
+    let full = std::env::var_os("HEXCUE_MPC_FULL").is_some();
+    let ticks = if full { usize::MAX } else { 3600 };
+    let scenarios: Vec<String> = if full {
+        let mut all: Vec<String> = std::fs::read_dir(common::root().join("scenarios"))
+            .unwrap()
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.extension().is_some_and(|x| x == "csv"))
+            .map(|p| p.file_stem().unwrap().to_string_lossy().into_owned())
+            .collect();
+        all.sort();
+        all
     } else {
-        3600
+        UPSETS.iter().map(|s| s.to_string()).collect()
     };
     let counts: Vec<(&str, u32, u32, u32)> = std::thread::scope(|scope| {
-        let runs: Vec<_> = UPSETS
+        let runs: Vec<_> = scenarios
             .iter()
-            .map(|&name| {
+            .map(|name| {
+                let name = name.as_str();
                 scope.spawn(move || {
                     let (mut mpc_ticks, mut fallbacks, mut clamped) = (0, 0, 0);
                     run_ticks("mpc", &[], name, ticks, |_, core, source| {

@@ -117,12 +117,12 @@ fn subscribe(
 ) {
     let ports = (|| -> Result<_, Error> {
         let node = transport::node("hexcue-monitor")?;
-        let aircraft = transport::subscriber(&transport::aircraft(&node, prefix)?)?;
-        let actuators = transport::subscriber(&transport::actuators(&node, prefix)?)?;
-        let telemetry = transport::subscriber(&transport::telemetry(&node, prefix)?)?;
+        let aircraft = transport::HealingSubscriber::new(transport::aircraft(&node, prefix)?)?;
+        let actuators = transport::HealingSubscriber::new(transport::actuators(&node, prefix)?)?;
+        let telemetry = transport::HealingSubscriber::new(transport::telemetry(&node, prefix)?)?;
         Ok((node, aircraft, actuators, telemetry))
     })();
-    let (_node, aircraft, actuators, telemetry) = match ports {
+    let (_node, mut aircraft, mut actuators, mut telemetry) = match ports {
         Ok(p) => {
             let _ = ready.send(Ok(()));
             p
@@ -141,14 +141,14 @@ fn subscribe(
         // Commands first, then the aircraft: a command is published after the sample it was
         // computed from, so that sample is in hand before its command is turned into a row.
         pending_commands.clear();
-        while let Ok(Some(s)) = actuators.receive() {
+        while let Ok(Some(s)) = actuators.get().receive() {
             pending_commands.push(*s.payload());
         }
-        while let Ok(Some(s)) = aircraft.receive() {
+        while let Ok(Some(s)) = aircraft.get().receive() {
             rows.aircraft(s.payload());
         }
         let mut new_telemetry = Vec::new();
-        while let Ok(Some(s)) = telemetry.receive() {
+        while let Ok(Some(s)) = telemetry.get().receive() {
             new_telemetry.push(*s.payload());
         }
         if !pending_commands.is_empty() || !new_telemetry.is_empty() {

@@ -48,9 +48,9 @@ pub fn record(
     stop: &std::sync::atomic::AtomicBool,
 ) -> Result<(Counts, u64), Error> {
     let node = transport::node("hexcue-record")?;
-    let aircraft = transport::subscriber(&transport::aircraft(&node, prefix)?)?;
-    let actuators = transport::subscriber(&transport::actuators(&node, prefix)?)?;
-    let telemetry = transport::subscriber(&transport::telemetry(&node, prefix)?)?;
+    let mut aircraft = transport::HealingSubscriber::new(transport::aircraft(&node, prefix)?)?;
+    let mut actuators = transport::HealingSubscriber::new(transport::actuators(&node, prefix)?)?;
+    let mut telemetry = transport::HealingSubscriber::new(transport::telemetry(&node, prefix)?)?;
     let mut writer = Writer::create(out, &format::header_json(prefix, tick_period_ns))?;
 
     let (tx, rx) = mpsc::sync_channel::<Vec<u8>>(QUEUE_CHUNKS);
@@ -77,15 +77,15 @@ pub fn record(
     let mut disk_failed = false;
     loop {
         let now = monotonic_ns();
-        while let Ok(Some(s)) = aircraft.receive() {
+        while let Ok(Some(s)) = aircraft.get().receive() {
             chunk.push(&Record::Aircraft(monotonic_ns(), *s.payload()));
             counts.aircraft += 1;
         }
-        while let Ok(Some(s)) = actuators.receive() {
+        while let Ok(Some(s)) = actuators.get().receive() {
             chunk.push(&Record::Actuators(monotonic_ns(), *s.payload()));
             counts.actuators += 1;
         }
-        while let Ok(Some(s)) = telemetry.receive() {
+        while let Ok(Some(s)) = telemetry.get().receive() {
             chunk.push(&Record::Telemetry(monotonic_ns(), *s.payload()));
             counts.telemetry += 1;
         }
