@@ -105,6 +105,16 @@ pub fn omct_seconds(config: &Config, geometry: &Geometry) -> Result<serde_json::
     Ok(serde_json::Value::Object(out))
 }
 
+/// The demo flight as the chain takes it, one sample a tick.
+fn demo_samples(config: &Config) -> Result<Vec<crate::chain::validate::AircraftSample>, Error> {
+    let flight = Scenario::parse("demo", DEMO_SCENARIO_CSV)?;
+    Ok(flight
+        .ticks(config.dt_s())
+        .enumerate()
+        .map(|(k, (t, r))| sample_of(k as u64 + 1, t, r.specific_force, r.body_rates, r.alpha_deg, r.flap_deg))
+        .collect())
+}
+
 /// Ticks of the MPC timed by the bench at most: a tick costs about a millisecond.
 pub const MPC_TICKS: usize = 5400;
 
@@ -125,12 +135,7 @@ pub struct MpcTicks {
 pub fn mpc_ticks(config: &Config, geometry: &Geometry, ticks: usize) -> Result<MpcTicks, Error> {
     let solver_priority = crate::runtime::daemon::mpc_solver_priority(&config.loop_);
     let tuning = Tuning::load("mpc", &config.tuning_dir, &[])?;
-    let flight = Scenario::parse("demo", DEMO_SCENARIO_CSV)?;
-    let samples: Vec<_> = flight
-        .ticks(config.dt_s())
-        .enumerate()
-        .map(|(k, (t, r))| sample_of(k as u64 + 1, t, r.specific_force, r.body_rates, r.alpha_deg, r.flap_deg))
-        .collect();
+    let samples = demo_samples(config)?;
     // The solver thread starts with the motion: at the daemon's priority for it, as in serve.
     crate::chain::mpc::set_solver_priority(solver_priority);
     let mut core = replay_core(&tuning, config, geometry, &samples[0]);
@@ -169,12 +174,7 @@ pub fn in_process_ticks(
     tuning: &Tuning,
     ticks: usize,
 ) -> Result<crate::runtime::latency::Latency, Error> {
-    let flight = Scenario::parse("demo", DEMO_SCENARIO_CSV)?;
-    let samples: Vec<_> = flight
-        .ticks(config.dt_s())
-        .enumerate()
-        .map(|(k, (t, r))| sample_of(k as u64 + 1, t, r.specific_force, r.body_rates, r.alpha_deg, r.flap_deg))
-        .collect();
+    let samples = demo_samples(config)?;
     let mut core = replay_core(tuning, config, geometry, &samples[0]);
     let period = config.period_ns();
     let mut times = crate::runtime::latency::Latency::new();

@@ -28,15 +28,41 @@ pub fn tuning(name: &str, overrides: &[&str]) -> Tuning {
 
 /// Every tuning the repository ships, by stem.
 pub fn shipped_tunings() -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(root().join("config/tunings"))
+    stems("config/tunings", "toml")
+}
+
+/// Every scenario the repository ships, by stem.
+pub fn shipped_scenarios() -> Vec<String> {
+    stems("scenarios", "csv")
+}
+
+/// The stems of the files of the repository's `dir` ending `.ext`, sorted.
+fn stems(dir: &str, ext: &str) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(root().join(dir))
         .unwrap()
         .flatten()
         .map(|e| e.path())
-        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .filter(|p| p.extension().is_some_and(|x| x == ext))
         .map(|p| p.file_stem().unwrap().to_string_lossy().into_owned())
         .collect();
     v.sort();
     v
+}
+
+/// A replay summary's `max_abs` as the docs' tables print it: "x, y, z (m) | roll, pitch, yaw
+/// (deg)".
+pub fn excursion_cells(summary: &serde_json::Value) -> String {
+    let m = &summary["max_abs"];
+    let f = |k: &str| m[k].as_f64().unwrap_or(f64::NAN);
+    format!(
+        "{:.3}, {:.3}, {:.3} | {:.1}, {:.1}, {:.1}",
+        f("x_m"),
+        f("y_m"),
+        f("z_m"),
+        f("roll_deg"),
+        f("pitch_deg"),
+        f("yaw_deg")
+    )
 }
 
 /// Level flight: f = (0, 0, -g), no rates.

@@ -50,15 +50,7 @@ fn on_every_upset_the_mpc_commands_only_poses_the_limiter_lets_through() {
     let full = std::env::var_os("HEXCUE_MPC_FULL").is_some();
     let ticks = if full { usize::MAX } else { 3600 };
     let scenarios: Vec<String> = if full {
-        let mut all: Vec<String> = std::fs::read_dir(common::root().join("scenarios"))
-            .unwrap()
-            .flatten()
-            .map(|e| e.path())
-            .filter(|p| p.extension().is_some_and(|x| x == "csv"))
-            .map(|p| p.file_stem().unwrap().to_string_lossy().into_owned())
-            .collect();
-        all.sort();
-        all
+        common::shipped_scenarios()
     } else {
         UPSETS.iter().map(|s| s.to_string()).collect()
     };
@@ -205,20 +197,15 @@ fn comparison_row(scenario: &str, tuning: &str) -> String {
     let flight = Scenario::load(&common::root().join(format!("scenarios/{scenario}.csv"))).unwrap();
     let run = hexcue::commands::replay::run(&t, &cfg, &geometry, &flight, false);
     let s = &run.summary;
-    let (v, m) = (&s["vestibular"], &s["max_abs"]);
+    let v = &s["vestibular"];
     let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
     format!(
-        "| {scenario} | {tuning} | {:.2} | {:.2} | {:.1} | {:.1} | {:.3}, {:.3}, {:.3} | {:.1}, {:.1}, {:.1} | {} |",
+        "| {scenario} | {tuning} | {:.2} | {:.2} | {:.1} | {:.1} | {} | {} |",
         f(&v["specific_force_error_rms_mps2"]),
         f(&v["angular_rate_error_rms_degps"]),
         f(&v["false_cue_s"]),
         f(&s["perception_error"]["rms"]),
-        f(&m["x_m"]),
-        f(&m["y_m"]),
-        f(&m["z_m"]),
-        f(&m["roll_deg"]),
-        f(&m["pitch_deg"]),
-        f(&m["yaw_deg"]),
+        common::excursion_cells(s),
         s["limit_flag_ticks"].as_u64().unwrap_or(0)
     )
 }

@@ -49,18 +49,12 @@ fn every_scenario_through_every_tuning_stays_finite_and_inside_the_limits() {
             let classical_here = (k == 0 && t.ends_with("-s1")) || (k == 3 && t.ends_with("-s4"));
             if own.contains(t) || classical_here {
                 let s = &run.summary;
-                let m = &s["max_abs"];
                 let f = |v: &serde_json::Value| v.as_f64().unwrap();
                 table.push_str(&format!(
-                    "| {name} | {t} | {:.1} | {:.1} | {:.3}, {:.3}, {:.3} | {:.1}, {:.1}, {:.1} | {} |\n",
+                    "| {name} | {t} | {:.1} | {:.1} | {} | {} |\n",
                     f(&s["perception_error"]["rms"]),
                     f(&s["perception_error"]["max"]),
-                    f(&m["x_m"]),
-                    f(&m["y_m"]),
-                    f(&m["z_m"]),
-                    f(&m["roll_deg"]),
-                    f(&m["pitch_deg"]),
-                    f(&m["yaw_deg"]),
+                    common::excursion_cells(s),
                     s["limit_flag_ticks"]
                 ));
             }
