@@ -1,8 +1,8 @@
 //! The paired-comparison experiment's files, both parsers on every input:
 //!
 //! - `Plan::parse` (TOML) never panics; an accepted plan has unique scenario numbers in 1..=999,
-//!   every pilot flies every scenario once, every block compares every pair of conditions equally
-//!   often and in balanced order, and `sequence` lists every pair of every block.
+//!   two or more conditions in report order, every pilot flies every scenario once, every block
+//!   compares every pair of the plan's conditions equally often and in balanced order, and `sequence` lists every pair of every block.
 //! - `parse_results` (CSV) never panics; accepted rows have non-empty pilot and scenario, two
 //!   different conditions, and survive a round trip through `to_csv` (with and without header).
 
@@ -33,16 +33,20 @@ fn check_plan(plan: &Plan) {
             );
         }
         let mut total = 0;
+        let t = plan.conditions.len();
+        assert!(t >= 2);
+        assert!(plan.conditions.windows(2).all(|w| w[0] < w[1]), "report order, no repeats");
+        let at = |c: Condition| plan.conditions.iter().position(|x| *x == c).expect("a pair of the plan's conditions");
         for b in &p.blocks {
             assert!(plan.scenario(&b.scenario).is_some());
-            let mut n = [[0usize; 4]; 4];
+            let mut n = vec![vec![0usize; t]; t];
             for pair in &b.pairs {
                 assert_ne!(pair.first, pair.second);
-                n[pair.first.index()][pair.second.index()] += 1;
+                n[at(pair.first)][at(pair.second)] += 1;
             }
             let k = n[0][1] + n[1][0];
             assert!(k > 0);
-            for (i, j) in (0..4).flat_map(|i| (i + 1..4).map(move |j| (i, j))) {
+            for (i, j) in (0..t).flat_map(|i| (i + 1..t).map(move |j| (i, j))) {
                 assert_eq!(n[i][j] + n[j][i], k, "pair {i}/{j}");
                 assert!(n[i][j].abs_diff(n[j][i]) <= 1, "order of {i}/{j}");
             }

@@ -412,6 +412,29 @@ impl<'a> TableReader<'a> {
             .collect()
     }
 
+    /// An optional array of strings (`None` when the key is absent). An item that is not a
+    /// string is refused naming its own line.
+    pub fn opt_str_array(&self, key: &str) -> Result<Option<Vec<&'a str>>, InputError> {
+        let Some(node) = self.take(key) else {
+            return Ok(None);
+        };
+        let Value::Array(items) = &node.value else {
+            return Err(self.error_with_origin(
+                &node.origin,
+                key,
+                format!("expected an array of strings, found {}", node.value.type_name()),
+            ));
+        };
+        items
+            .iter()
+            .map(|item| match &item.value {
+                Value::Str(s) => Ok(s.as_str()),
+                other => Err(self.error_with_origin(&item.origin, key, format!("expected a string, found {}", other.type_name()))),
+            })
+            .collect::<Result<Vec<_>, _>>()
+            .map(Some)
+    }
+
     /// A required array of arrays of finite numbers, each of length `width`.
     pub fn f64_rows(&self, key: &str, width: usize) -> Result<Vec<Vec<f64>>, InputError> {
         let node = self.take(key).ok_or_else(|| self.missing(key))?;

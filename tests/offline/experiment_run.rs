@@ -314,3 +314,77 @@ fn malformed_or_foreign_results_are_refused_naming_the_line() {
     };
     assert!(e.message.contains("pilot `7`"), "{e}");
 }
+
+/// The MPC plan flies like the thesis's: the tunings `sN-c`, `mpc` (the same in every scenario)
+/// and `n`, blind, and its results analyse over its three conditions.
+#[test]
+fn flies_the_mpc_plan_with_its_tunings() {
+    let plan = Plan::load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("config/experiments/mpc.toml")).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("results.csv");
+    for pilot in ["1", "2", "3", "4"] {
+        let mut control = Recorder::default();
+        let (result, output) = run(&plan, pilot, &path, &mut control, &script(&plan, pilot, 0, 18, &ANSWERS));
+        let summary = result.unwrap();
+        assert!(summary.complete && summary.recorded_now == 18, "{summary:?}");
+        let seq = plan.pilot(pilot).unwrap().sequence();
+        let mut expected = Vec::new();
+        for p in &seq {
+            let number = plan.scenario(&p.scenario).unwrap().number;
+            for c in [p.pair.first, p.pair.second] {
+                expected.push(format!("tuning {}", c.tuning(number)));
+                expected.push("engage".into());
+                expected.push("park".into());
+            }
+        }
+        assert_eq!(control.calls, expected);
+        let tunings: Vec<&String> = control.calls.iter().filter(|c| c.starts_with("tuning ")).collect();
+        assert_eq!(tunings.len(), 36);
+        assert_eq!(
+            tunings.iter().filter(|t| t.as_str() == "tuning mpc").count(),
+            12,
+            "MPC twice a scenario"
+        );
+        assert_eq!(tunings.iter().filter(|t| t.as_str() == "tuning n").count(), 12);
+        for t in &tunings {
+            let name = &t["tuning ".len()..];
+            let c_of_a_scenario = name.len() == 4 && name.starts_with('s') && name.ends_with("-c");
+            assert!(name == "mpc" || name == "n" || c_of_a_scenario, "{name}");
+        }
+        assert!(output.contains("Run 1 of 6 (pair 1 of 18)"), "{output}");
+        for word in output.split(|c: char| !c.is_alphanumeric() && c != '-') {
+            assert!(
+                !matches!(word, "MPC" | "mpc" | "Mpc" | "N" | "C" | "n" | "c"),
+                "the operator saw `{word}`"
+            );
+        }
+    }
+    let rows = read_results(&path).unwrap();
+    assert_eq!(rows.len(), 72);
+    assert!(std::fs::read_to_string(&path).unwrap().contains(",MPC,"));
+    // Over the conditions that appear, and over the plan's: the same three.
+    use hexcue::commands::experiment::{analyze_file_for_plan, Condition};
+    let inferred = analyze_file(&path).unwrap();
+    let planned = analyze_file_for_plan(&path, &plan).unwrap();
+    for report in [&inferred, &planned] {
+        assert_eq!(report.conditions, [Condition::N, Condition::C, Condition::Mpc]);
+        assert_eq!(report.scenarios.len(), 6);
+        for s in &report.scenarios {
+            assert_eq!((s.pilots, s.n, s.scores.len()), (4, 4, 3), "{}", s.name);
+            assert_eq!(s.scores.iter().sum::<f64>(), 12.0, "{}", s.name);
+        }
+    }
+    assert_eq!(inferred.to_text(), planned.to_text());
+    // The thesis's plan does not compare the MPC: its conditions refuse these results, naming the
+    // first line with the MPC.
+    let first_mpc = rows
+        .iter()
+        .find(|r| r.first == Condition::Mpc || r.second == Condition::Mpc)
+        .unwrap();
+    let Err(Error::Input(e)) = analyze_file_for_plan(&path, &thesis_plan()) else {
+        panic!("the thesis's conditions must refuse MPC results")
+    };
+    assert_eq!(e.line, Some(first_mpc.line), "{e}");
+    assert!(e.message.starts_with("MPC is not one of the conditions of "), "{e}");
+    assert!(e.message.ends_with("thesis.toml (N, F, Omega and C)"), "{e}");
+}

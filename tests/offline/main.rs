@@ -15,6 +15,7 @@ mod bridge_xplane_loopback;
 mod buffet;
 mod config_errors;
 mod experiment_bradley_terry;
+mod experiment_mpc;
 mod experiment_run;
 mod experiment_thesis;
 mod fidelity_regions;

@@ -4,6 +4,11 @@
 //! (eqs. 7.2-7.3), P1, P2, Po (eq. 7.7), the statistic D_n with its chi-square p-value
 //! (eqs. 7.4-7.6), and the multiple-comparison range test (eqs. 7.8-7.12). Parametric
 //! (Section 7.2.1.2): the extended Bradley-Terry model, see [`bradley_terry`](super::bradley_terry).
+//!
+//! Everything is for t_c conditions: the thesis's four (t_c = 4), or those a plan lists (any two
+//! or more of N, F, Omega, C, MPC). The studentized range W_{t_c, alpha} is computed for the t_c
+//! at hand ([`studentized_range`](super::studentized_range)), the chi-square tests take their
+//! degrees of freedom from t_c, and the tables have one column a condition.
 
 use std::path::Path;
 
@@ -14,12 +19,10 @@ use crate::error::{Error, InputError};
 
 use super::bradley_terry::{self, Analysis, ModelFit, PairCounts};
 use super::results::{read_results, ResultRow, Verdict};
-use super::{studentized_range, thesis_scenario, Condition};
+use super::{list_conditions, studentized_range, thesis_scenario, Condition};
 
 /// The significance levels of the range test (Section 7.2.1.1).
 pub const LEVELS: [f64; 2] = [0.05, 0.10];
-
-const T: usize = 4;
 
 /// The range test at one level (eqs. 7.8-7.12).
 #[derive(Debug, Clone, PartialEq)]
@@ -56,14 +59,18 @@ pub struct ScenarioReport {
     /// Its title (the thesis's, for the thesis's scenario keys).
     pub title: String,
     pub pilots: usize,
+    /// The conditions compared (t_c of them), in report order; every per-condition vector below
+    /// is indexed by position in it.
+    pub conditions: Vec<Condition>,
     /// n: how many times each pair of conditions was compared.
     pub n: usize,
-    /// The counts by order, for the Bradley-Terry model.
+    /// The counts by order, for the Bradley-Terry model (indexed like `conditions`).
     pub counts: PairCounts,
-    /// pi_ij = alpha_ij / n (eq. 7.2), indexed by [`Condition::index`].
-    pub pair_probabilities: [[f64; T]; T],
-    /// a_i (eq. 7.3).
-    pub scores: [f64; T],
+    /// pi_ij = alpha_ij / n (eq. 7.2), indexed by position in `conditions` (for the thesis's four,
+    /// by [`Condition::index`]).
+    pub pair_probabilities: Vec<Vec<f64>>,
+    /// a_i (eq. 7.3), indexed like `conditions`.
+    pub scores: Vec<f64>,
     pub t1: usize,
     pub t2: usize,
     pub ties: usize,
@@ -87,20 +94,86 @@ pub struct ScenarioReport {
 #[derive(Debug, Clone)]
 pub struct Report {
     pub source: String,
+    /// The conditions compared, in report order (the same in every scenario).
+    pub conditions: Vec<Condition>,
     pub scenarios: Vec<ScenarioReport>,
 }
 
-/// Read a results file and analyse it.
+/// Read a results file and analyse it, over the conditions that appear in it (see [`analyze`]).
 pub fn analyze_file(path: &Path) -> Result<Report, Error> {
     let rows = read_results(path)?;
     Ok(analyze(&path.display().to_string(), &rows)?)
 }
 
+/// Read a results file and analyse it over the conditions of a plan (`plan.conditions`,
+/// `plan.source` naming it): a row with another condition is refused, naming its line.
+pub fn analyze_file_for_plan(path: &Path, plan: &super::Plan) -> Result<Report, Error> {
+    let rows = read_results(path)?;
+    Ok(analyze_conditions(
+        &path.display().to_string(),
+        &rows,
+        &plan.conditions,
+        &plan.source,
+    )?)
+}
+
+/// The conditions results compare when no plan says: those that appear in them, in report order
+/// (for the thesis's results, its four).
+pub fn conditions_of(rows: &[ResultRow]) -> Vec<Condition> {
+    let mut conditions: Vec<Condition> = Vec::new();
+    for r in rows {
+        for c in [r.first, r.second] {
+            if !conditions.contains(&c) {
+                conditions.push(c);
+            }
+        }
+    }
+    conditions.sort();
+    conditions
+}
+
 /// Analyse results rows (`source` names them in messages), scenario by scenario: the thesis's
-/// scenarios in the thesis's order, then any others in order of appearance.
+/// scenarios in the thesis's order, then any others in order of appearance. The conditions are
+/// those that appear in the rows ([`conditions_of`]); every scenario must compare every pair of
+/// them equally often.
 pub fn analyze(source: &str, rows: &[ResultRow]) -> Result<Report, InputError> {
+    analyze_conditions(source, rows, &conditions_of(rows), "the results")
+}
+
+/// [`analyze`] over the given conditions (two or more, in any order; reported in report order).
+/// A row comparing a condition outside them is refused naming its line; `origin` names where the
+/// conditions came from (a plan file, say) in that message.
+pub fn analyze_conditions(source: &str, rows: &[ResultRow], conditions: &[Condition], origin: &str) -> Result<Report, InputError> {
     if rows.is_empty() {
         return Err(InputError::new(source, "no comparisons to analyse"));
+    }
+    let mut conditions = conditions.to_vec();
+    conditions.sort();
+    conditions.dedup();
+    if conditions.len() < 2 {
+        return Err(InputError::new(
+            source,
+            format!("the analysis needs at least two conditions, {origin} has {}", conditions.len()),
+        ));
+    }
+    for r in rows {
+        for (column, c) in [("first", r.first), ("second", r.second)] {
+            if !conditions.contains(&c) {
+                let index = super::results::COLUMNS.iter().position(|x| *x == column).expect("a column");
+                let mut e = InputError::new(
+                    source,
+                    format!(
+                        "{c} is not one of the conditions of {origin} ({})",
+                        list_conditions(&conditions, "and")
+                    ),
+                )
+                .field(format!("{column} (column {})", index + 1));
+                if r.line > 0 {
+                    e = e.at_line(r.line);
+                }
+                return Err(e);
+            }
+        }
     }
     let mut names: Vec<&str> = Vec::new();
     for r in rows {
@@ -114,11 +187,12 @@ pub fn analyze(source: &str, rows: &[ResultRow]) -> Result<Report, InputError> {
         .enumerate()
         .map(|(k, name)| {
             let of: Vec<&ResultRow> = rows.iter().filter(|r| r.scenario == *name).collect();
-            analyze_scenario(source, name, &of, 2012 + 10 * k as u64)
+            analyze_scenario(source, name, &of, &conditions, 2012 + 10 * k as u64)
         })
         .collect::<Result<Vec<_>, _>>()?;
     Ok(Report {
         source: source.to_string(),
+        conditions,
         scenarios,
     })
 }
@@ -136,11 +210,24 @@ fn round_to_half(x: f64) -> f64 {
     (2.0 * x).round() / 2.0
 }
 
-fn analyze_scenario(source: &str, name: &str, rows: &[&ResultRow], seed: u64) -> Result<ScenarioReport, InputError> {
-    let mut counts = PairCounts::new(T);
+fn analyze_scenario(
+    source: &str,
+    name: &str,
+    rows: &[&ResultRow],
+    conditions: &[Condition],
+    seed: u64,
+) -> Result<ScenarioReport, InputError> {
+    let t_c = conditions.len();
+    let at = |c: Condition| {
+        conditions
+            .iter()
+            .position(|x| *x == c)
+            .expect("rows checked against the conditions")
+    };
+    let mut counts = PairCounts::new(t_c);
     let mut pilots: Vec<&str> = Vec::new();
     for r in rows {
-        counts.add(r.first.index(), r.second.index(), r.verdict);
+        counts.add(at(r.first), at(r.second), r.verdict);
         if !pilots.contains(&r.pilot.as_str()) {
             pilots.push(&r.pilot);
         }
@@ -148,20 +235,21 @@ fn analyze_scenario(source: &str, name: &str, rows: &[&ResultRow], seed: u64) ->
     // Butler's analysis needs every pair compared equally often.
     let times = |i: usize, j: usize| (counts.r(i, j) + counts.r(j, i)) as usize;
     let n = times(0, 1);
-    for i in 0..T {
-        for j in i + 1..T {
+    for i in 0..t_c {
+        for j in i + 1..t_c {
             if times(i, j) != n || n == 0 {
-                let all = Condition::ALL;
+                let all = conditions;
                 return Err(InputError::new(
                     source,
                     format!(
                         "the pair {}/{} was compared {} times but {}/{} {n} times: the analysis \
-                         needs every pair of N, F, Omega and C compared equally often",
+                         needs every pair of {} compared equally often",
                         all[i],
                         all[j],
                         times(i, j),
                         all[0],
-                        all[1]
+                        all[1],
+                        list_conditions(conditions, "and")
                     ),
                 )
                 .field(format!("scenario {name}")));
@@ -169,12 +257,12 @@ fn analyze_scenario(source: &str, name: &str, rows: &[&ResultRow], seed: u64) ->
         }
     }
     let nf = n as f64;
-    let t = T as f64;
+    let t = t_c as f64;
 
     // Eqs. 7.2-7.3.
-    let mut alpha = [[0.0; T]; T];
+    let mut alpha = vec![vec![0.0; t_c]; t_c];
     for r in rows {
-        let (i, j) = (r.first.index(), r.second.index());
+        let (i, j) = (at(r.first), at(r.second));
         match r.verdict {
             Verdict::First => alpha[i][j] += 1.0,
             Verdict::Second => alpha[j][i] += 1.0,
@@ -184,10 +272,10 @@ fn analyze_scenario(source: &str, name: &str, rows: &[&ResultRow], seed: u64) ->
             }
         }
     }
-    let mut pair_probabilities = [[0.0; T]; T];
-    let mut scores = [0.0; T];
-    for i in 0..T {
-        for j in 0..T {
+    let mut pair_probabilities = vec![vec![0.0; t_c]; t_c];
+    let mut scores = vec![0.0; t_c];
+    for i in 0..t_c {
+        for j in 0..t_c {
             pair_probabilities[i][j] = alpha[i][j] / nf;
             scores[i] += alpha[i][j];
         }
@@ -218,19 +306,19 @@ fn analyze_scenario(source: &str, name: &str, rows: &[&ResultRow], seed: u64) ->
     let mut range_tests = Vec::new();
     if v > 0.0 {
         for level in LEVELS {
-            let w = studentized_range::upper_quantile(level, T);
+            let w = studentized_range::upper_quantile(level, t_c);
             let r_star = round_to_half(w * sigma / std::f64::consts::SQRT_2 + 0.5);
             let critical_range = r_star.min(r_plus);
             let mut differing = Vec::new();
-            for i in 0..T {
-                for j in 0..T {
+            for i in 0..t_c {
+                for j in 0..t_c {
                     if scores[i] > scores[j] && scores[i] - scores[j] >= critical_range {
-                        differing.push((Condition::ALL[i], Condition::ALL[j]));
+                        differing.push((conditions[i], conditions[j]));
                     }
                 }
             }
             differing.sort_by(|a, b| {
-                let d = |p: &(Condition, Condition)| scores[p.0.index()] - scores[p.1.index()];
+                let d = |p: &(Condition, Condition)| scores[at(p.0)] - scores[at(p.1)];
                 d(b).total_cmp(&d(a))
             });
             range_tests.push(RangeTest {
@@ -244,17 +332,17 @@ fn analyze_scenario(source: &str, name: &str, rows: &[&ResultRow], seed: u64) ->
         }
     }
     let mut differences = Vec::new();
-    for i in 0..T {
-        for j in i + 1..T {
+    for i in 0..t_c {
+        for j in i + 1..t_c {
             let (b, w) = if scores[i] >= scores[j] { (i, j) } else { (j, i) };
             let difference = scores[b] - scores[w];
             let p_value = (v > 0.0).then(|| {
                 let q = (difference - 0.5).max(0.0) * std::f64::consts::SQRT_2 / sigma;
-                studentized_range::sf(q, T)
+                studentized_range::sf(q, t_c)
             });
             differences.push(PairDifference {
-                better: Condition::ALL[b],
-                worse: Condition::ALL[w],
+                better: conditions[b],
+                worse: conditions[w],
                 difference,
                 p_value,
             });
@@ -268,6 +356,7 @@ fn analyze_scenario(source: &str, name: &str, rows: &[&ResultRow], seed: u64) ->
             .map(|(_, t)| t.to_string())
             .unwrap_or_else(|| name.to_string()),
         pilots: pilots.len(),
+        conditions: conditions.to_vec(),
         n,
         bradley_terry: bradley_terry::analyse(&counts, seed),
         counts,
@@ -289,9 +378,38 @@ fn analyze_scenario(source: &str, name: &str, rows: &[&ResultRow], seed: u64) ->
 }
 
 impl ScenarioReport {
-    /// The total score of a condition.
+    /// The position of a condition in [`ScenarioReport::conditions`], if it was compared.
+    pub fn position(&self, c: Condition) -> Option<usize> {
+        self.conditions.iter().position(|x| *x == c)
+    }
+
+    /// The total score of a condition (NaN for a condition not compared).
     pub fn score(&self, c: Condition) -> f64 {
-        self.scores[c.index()]
+        self.position(c).map(|i| self.scores[i]).unwrap_or(f64::NAN)
+    }
+
+    /// The condition the merits are measured from: N when it was compared (Table 7.3's scale),
+    /// else the first condition.
+    pub fn reference(&self) -> Condition {
+        reference_of(&self.conditions)
+    }
+
+    /// The merits of a fit of this scenario from [`ScenarioReport::reference`], indexed like
+    /// `conditions` (for the thesis's conditions, [`merits_relative_to_n`]).
+    pub fn merits(&self, fit: &ModelFit) -> Vec<f64> {
+        merits_relative_to(fit, self.position(self.reference()).unwrap_or(0))
+    }
+
+    /// The conditions from the best to the worst by Bradley-Terry merit of the reported model
+    /// (equal merits in report order); empty when no model could be fitted.
+    pub fn ranking(&self) -> Vec<Condition> {
+        let Some(fit) = self.bradley_terry.chosen() else {
+            return Vec::new();
+        };
+        let pi = &fit.params().pi;
+        let mut order: Vec<usize> = (0..self.conditions.len()).collect();
+        order.sort_by(|a, b| pi[*b].total_cmp(&pi[*a]));
+        order.into_iter().map(|i| self.conditions[i]).collect()
     }
 
     /// The range test at `level` (0.05 or 0.10).
@@ -300,14 +418,26 @@ impl ScenarioReport {
     }
 }
 
-/// Merits on the scale of Table 7.3: pi_i - pi_N, the merits summing to 1.
-pub fn merits_relative_to_n(fit: &ModelFit) -> [f64; T] {
-    let pi = &fit.params().pi;
-    let mut m = [0.0; T];
-    for (k, c) in Condition::ALL.iter().enumerate() {
-        m[k] = pi[c.index()] - pi[Condition::N.index()];
+/// N when it is one of `conditions`, else the first.
+fn reference_of(conditions: &[Condition]) -> Condition {
+    if conditions.contains(&Condition::N) {
+        Condition::N
+    } else {
+        conditions[0]
     }
-    m
+}
+
+/// Merits on the scale of Table 7.3: pi_i - pi_N, the merits summing to 1, for a fit whose
+/// conditions are in report order with N among them (N is then the first: the thesis's four, or
+/// any plan that compares N). For other conditions, [`ScenarioReport::merits`].
+pub fn merits_relative_to_n(fit: &ModelFit) -> Vec<f64> {
+    merits_relative_to(fit, 0)
+}
+
+/// pi_i - pi_reference, the merits summing to 1.
+pub fn merits_relative_to(fit: &ModelFit, reference: usize) -> Vec<f64> {
+    let pi = &fit.params().pi;
+    pi.iter().map(|p| p - pi[reference]).collect()
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -359,11 +489,12 @@ fn obj(entries: Vec<(&str, J)>) -> J {
     J::Obj(entries.into_iter().map(|(k, v)| (k.to_string(), v)).collect())
 }
 
-fn by_condition(values: [f64; T]) -> J {
+fn by_condition(conditions: &[Condition], values: &[f64]) -> J {
     J::Obj(
-        Condition::ALL
+        conditions
             .iter()
-            .map(|c| (c.name().to_string(), J::Num(values[c.index()])))
+            .zip(values)
+            .map(|(c, v)| (c.name().to_string(), J::Num(*v)))
             .collect(),
     )
 }
@@ -372,21 +503,20 @@ fn level_key(level: f64) -> String {
     format!("{level:.2}")
 }
 
-fn model_json(fit: &ModelFit, p_order: Option<f64>) -> Vec<(&'static str, J)> {
+fn model_json(s: &ScenarioReport, fit: &ModelFit, p_order: Option<f64>) -> Vec<(&'static str, J)> {
     let p = fit.params();
     let est = &fit.estimate;
-    let mut pi = [0.0; T];
-    pi.copy_from_slice(&p.pi[..T]);
+    let conditions = &s.conditions;
     vec![
         ("model", J::Str(fit.model.name().to_string())),
-        ("merits", by_condition(merits_relative_to_n(fit))),
+        ("merits", by_condition(conditions, &s.merits(fit))),
         ("gamma", J::Num(p.gamma)),
         ("nu", J::Num(p.nu)),
         ("p_order", opt(p_order)),
         ("p_equal", opt(fit.p_equal)),
         ("gof", opt(fit.quality.p_value)),
         ("R", opt(fit.quality.correlation)),
-        ("pi", by_condition(pi)),
+        ("pi", by_condition(conditions, &p.pi)),
         ("log_likelihood", J::Num(est.fit.log_likelihood)),
         ("gof_statistic", J::Num(fit.quality.statistic)),
         ("gof_dof", J::Num(fit.quality.dof)),
@@ -399,16 +529,18 @@ fn model_json(fit: &ModelFit, p_order: Option<f64>) -> Vec<(&'static str, J)> {
 
 fn scenario_json(s: &ScenarioReport) -> J {
     let pairs = J::Obj(
-        Condition::ALL
+        s.conditions
             .iter()
-            .map(|a| {
+            .enumerate()
+            .map(|(i, a)| {
                 (
                     a.name().to_string(),
                     J::Obj(
-                        Condition::ALL
+                        s.conditions
                             .iter()
-                            .filter(|b| *b != a)
-                            .map(|b| (b.name().to_string(), J::Num(s.pair_probabilities[a.index()][b.index()])))
+                            .enumerate()
+                            .filter(|(_, b)| *b != a)
+                            .map(|(j, b)| (b.name().to_string(), J::Num(s.pair_probabilities[i][j])))
                             .collect(),
                     ),
                 )
@@ -461,19 +593,19 @@ fn scenario_json(s: &ScenarioReport) -> J {
     );
     let bt = &s.bradley_terry;
     let mut bt_entries: Vec<(&str, J)> = match bt.chosen() {
-        Some(fit) => model_json(fit, bt.p_order),
+        Some(fit) => model_json(s, fit, bt.p_order),
         None => vec![("model", J::Null)],
     };
     bt_entries.push(("uniqueness_condition", J::Bool(bt.uniqueness_condition)));
     for (key, fit) in [("without_order", &bt.without_order), ("with_order", &bt.with_order)] {
-        bt_entries.push((key, fit.as_ref().map(|f| obj(model_json(f, bt.p_order))).unwrap_or(J::Null)));
+        bt_entries.push((key, fit.as_ref().map(|f| obj(model_json(s, f, bt.p_order))).unwrap_or(J::Null)));
     }
     obj(vec![
         ("title", J::Str(s.title.clone())),
         ("pilots", J::Int(s.pilots as i64)),
         ("n", J::Int(s.n as i64)),
         ("comparisons", J::Int((s.t1 + s.t2 + s.ties) as i64)),
-        ("scores", by_condition(s.scores)),
+        ("scores", by_condition(&s.conditions, &s.scores)),
         ("pair_probabilities", pairs),
         ("T1", J::Int(s.t1 as i64)),
         ("T2", J::Int(s.t2 as i64)),
@@ -514,19 +646,16 @@ impl Report {
             _ => "  ",
         };
         let width = self.scenarios.iter().map(|s| s.title.len()).max().unwrap_or(8).max(8);
-        let heads: Vec<&str> = Condition::ALL.iter().map(|c| c.name()).collect();
+        // One column a condition: " {:>6}" each, joined, as the thesis's four were printed.
+        let columns = |cells: Vec<String>| cells.iter().map(|c| format!("{c:>6}")).collect::<Vec<_>>().join(" ");
+        let heads = columns(self.conditions.iter().map(|c| c.name().to_string()).collect());
 
         out.push_str(&format!("Paired comparisons of {} (Ko 2012, Section 7.2.1)\n\n", self.source));
         out.push_str("Total scores (eqs. 7.2-7.3, Table 7.1)\n");
-        out.push_str(&format!(
-            "{:width$}  pilots   n  {:>6} {:>6} {:>6} {:>6}\n",
-            "Scenario", heads[0], heads[1], heads[2], heads[3]
-        ));
+        out.push_str(&format!("{:width$}  pilots   n  {heads}\n", "Scenario"));
         for s in &self.scenarios {
-            out.push_str(&format!(
-                "{:width$}  {:>6} {:>3}  {:>6.1} {:>6.1} {:>6.1} {:>6.1}\n",
-                s.title, s.pilots, s.n, s.scores[0], s.scores[1], s.scores[2], s.scores[3]
-            ));
+            let scores = columns(s.scores.iter().map(|x| format!("{x:.1}")).collect());
+            out.push_str(&format!("{:width$}  {:>6} {:>3}  {scores}\n", s.title, s.pilots, s.n));
         }
 
         out.push_str(
@@ -581,8 +710,8 @@ impl Report {
 
         out.push_str("\nExtended Bradley-Terry model fits (eqs. 7.13-7.19, Appendix C.2, Table 7.3)\n");
         out.push_str(&format!(
-            "{:width$}   model        G.O.F.     R  P(gamma=1)  P(equal)  {:>6} {:>6} {:>6} {:>6}  gamma     nu\n",
-            "Scenario", heads[0], heads[1], heads[2], heads[3]
+            "{:width$}   model        G.O.F.     R  P(gamma=1)  P(equal)  {heads}  gamma     nu\n",
+            "Scenario"
         ));
         let mut notes: Vec<String> = Vec::new();
         for s in &self.scenarios {
@@ -590,7 +719,7 @@ impl Report {
             let chosen = bt.chosen().map(|c| c.model);
             let mut first = true;
             for fit in [&bt.without_order, &bt.with_order].into_iter().flatten() {
-                let m = merits_relative_to_n(fit);
+                let m = columns(s.merits(fit).into_iter().map(|x| format!("{:.2}", no_negative_zero(x))).collect());
                 let p = fit.params();
                 let mark = if Some(fit.model) == chosen { '*' } else { ' ' };
                 let label = match fit.model {
@@ -598,7 +727,7 @@ impl Report {
                     bradley_terry::Model::TiesAndOrder => "ties+order",
                 };
                 out.push_str(&format!(
-                    "{:width$} {mark} {:<11} {:>6}  {:>5}  {:>8}    {:>5}{}  {:>6.2} {:>6.2} {:>6.2} {:>6.2}  {:>5.2}  {:>5.2}\n",
+                    "{:width$} {mark} {:<11} {:>6}  {:>5}  {:>8}    {:>5}{}  {m}  {:>5.2}  {:>5.2}\n",
                     if first { s.title.as_str() } else { "" },
                     label,
                     f2(fit.quality.p_value),
@@ -606,10 +735,6 @@ impl Report {
                     if first { f2(bt.p_order) } else { String::new() },
                     f2(fit.p_equal),
                     stars(fit.p_equal),
-                    no_negative_zero(m[0]),
-                    no_negative_zero(m[1]),
-                    no_negative_zero(m[2]),
-                    no_negative_zero(m[3]),
                     p.gamma,
                     p.nu
                 ));
@@ -635,12 +760,19 @@ impl Report {
                 ));
             }
         }
-        out.push_str(
-            "Merits are pi_i - pi_N with the merits summing to 1 (the scale of Table 7.3). \
+        let reference = reference_of(&self.conditions);
+        let scale = if reference == Condition::N {
+            "the scale of Table 7.3".to_string()
+        } else {
+            format!("no N was compared, so the merits are from {reference}")
+        };
+        out.push_str(&format!(
+            "Merits are pi_i - pi_{reference} with the merits summing to 1 ({scale}). \
              * marks the model the thesis's rule reports:\nwith order effect when P(gamma=1) < \
-             0.10 or the fit without it has G.O.F. < 0.10. Every fit was repeated from 9 random \
+             0.10 or the fit without it has G.O.F. < 0.10. Every fit was repeated from {} random \
              starts;\n",
-        );
+            bradley_terry::RANDOM_STARTS
+        ));
         if notes.is_empty() {
             out.push_str("all starts reached the same estimate.\n");
         } else {

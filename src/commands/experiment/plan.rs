@@ -6,6 +6,8 @@
 //!
 //! ```toml
 //! title = "..."                       # optional
+//! conditions = ["C", "MPC", "N"]      # optional: the conditions compared (2 or more); without
+//!                                     # it the thesis's four, N, F, Omega and C
 //!
 //! [scenarios.severe-stall]            # one table per scenario; the key names it in results
 //! number = 1                          # the N of the tunings sN-f, sN-omega, sN-c
@@ -17,23 +19,24 @@
 //! ```
 //!
 //! A plan is refused (naming file, line and key) unless every pilot flies every scenario, and in
-//! each scenario every one of the six pairs of the four conditions equally often (once, in the
-//! thesis), a condition never against itself, and, where a pair is flown more than once, its two
-//! orders within one of each other.
+//! each scenario every unordered pair of the plan's conditions equally often (the six pairs of the
+//! four, once, in the thesis), a condition never against itself nor against one the plan does not
+//! list, and, where a pair is flown more than once, its two orders within one of each other.
 
 use std::path::Path;
 
 use crate::config::document::{Document, TableReader};
 use crate::error::InputError;
 
-use super::Condition;
+use super::{list_conditions, Condition};
 
 /// A scenario of the plan.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scenario {
     /// The key of its table: the name written in the results' `scenario` column.
     pub key: String,
-    /// Its number, the N of the tunings `sN-f`, `sN-omega`, `sN-c`.
+    /// Its number, the N of the tunings `sN-f`, `sN-omega`, `sN-c` (`n` and `mpc` are the same in
+    /// every scenario).
     pub number: u32,
     /// Its title, for the operator and the reports.
     pub title: String,
@@ -95,6 +98,10 @@ pub struct Plan {
     /// The file it was read from (for messages).
     pub source: String,
     pub title: Option<String>,
+    /// The conditions the plan compares, in report order (N, F, Omega, C, MPC; see
+    /// [`Condition::EVERY`]) whatever the order written; [`Condition::ALL`] when the plan does
+    /// not list them.
+    pub conditions: Vec<Condition>,
     /// The scenarios, in the order written.
     pub scenarios: Vec<Scenario>,
     /// The pilots, in the order written.
@@ -125,6 +132,7 @@ impl Plan {
     fn from_document(doc: &Document) -> Result<Plan, InputError> {
         let root = doc.root();
         let title = root.opt_str("title")?.map(str::to_string);
+        let conditions = read_conditions(&root)?;
         let scenarios = read_scenarios(&root.table("scenarios")?)?;
         if scenarios.is_empty() {
             return Err(root.error_at("scenarios", "the plan has no scenario"));
@@ -135,7 +143,7 @@ impl Plan {
         let mut pilots = Vec::new();
         for id in pilots_table.keys() {
             let table = pilots_table.table(id)?;
-            let blocks = read_pilot(&table, &scenarios)?;
+            let blocks = read_pilot(&table, &scenarios, &conditions)?;
             for s in &scenarios {
                 if !blocks.iter().any(|b| b.scenario == s.key) {
                     return Err(pilots_table.error_at(id, format!("pilot `{id}` does not fly scenario `{}`", s.key)));
@@ -154,10 +162,43 @@ impl Plan {
         Ok(Plan {
             source: doc.source.clone(),
             title,
+            conditions,
             scenarios,
             pilots,
         })
     }
+}
+
+/// `conditions = ["N", "MPC", ...]`: two or more distinct conditions, kept in report order.
+fn read_conditions(root: &TableReader<'_>) -> Result<Vec<Condition>, InputError> {
+    let Some(names) = root.opt_str_array("conditions")? else {
+        return Ok(Condition::ALL.to_vec());
+    };
+    let mut conditions: Vec<Condition> = Vec::new();
+    for name in names {
+        let c = Condition::parse(name).ok_or_else(|| {
+            root.error_at(
+                "conditions",
+                format!(
+                    "unknown condition `{}` (expected {})",
+                    name.trim(),
+                    super::list_conditions(&Condition::EVERY, "or")
+                ),
+            )
+        })?;
+        if conditions.contains(&c) {
+            return Err(root.error_at("conditions", format!("`{c}` is listed twice")));
+        }
+        conditions.push(c);
+    }
+    if conditions.len() < 2 {
+        return Err(root.error_at(
+            "conditions",
+            format!("a plan compares at least two conditions, found {}", conditions.len()),
+        ));
+    }
+    conditions.sort();
+    Ok(conditions)
 }
 
 fn read_scenarios(table: &TableReader<'_>) -> Result<Vec<Scenario>, InputError> {
@@ -184,7 +225,7 @@ fn read_scenarios(table: &TableReader<'_>) -> Result<Vec<Scenario>, InputError> 
     Ok(scenarios)
 }
 
-fn read_pilot(table: &TableReader<'_>, scenarios: &[Scenario]) -> Result<Vec<Block>, InputError> {
+fn read_pilot(table: &TableReader<'_>, scenarios: &[Scenario], conditions: &[Condition]) -> Result<Vec<Block>, InputError> {
     let mut blocks = Vec::new();
     for key in table.keys() {
         let text = table.str(key)?;
@@ -192,8 +233,8 @@ fn read_pilot(table: &TableReader<'_>, scenarios: &[Scenario]) -> Result<Vec<Blo
             let known: Vec<&str> = scenarios.iter().map(|s| s.key.as_str()).collect();
             return Err(table.error_at(key, format!("unknown scenario (the plan's scenarios: {})", known.join(", "))));
         }
-        let pairs = parse_pairs(text).map_err(|m| table.error_at(key, m))?;
-        check_block(&pairs).map_err(|m| table.error_at(key, m))?;
+        let pairs = parse_pairs(text, conditions).map_err(|m| table.error_at(key, m))?;
+        check_block(&pairs, conditions).map_err(|m| table.error_at(key, m))?;
         blocks.push(Block {
             scenario: key.to_string(),
             pairs,
@@ -202,8 +243,8 @@ fn read_pilot(table: &TableReader<'_>, scenarios: &[Scenario]) -> Result<Vec<Blo
     Ok(blocks)
 }
 
-/// `"Omega/N, Omega/F, ..."`: first/second, comma-separated.
-fn parse_pairs(text: &str) -> Result<Vec<Pair>, String> {
+/// `"Omega/N, Omega/F, ..."`: first/second, comma-separated, of the plan's `conditions`.
+fn parse_pairs(text: &str, conditions: &[Condition]) -> Result<Vec<Pair>, String> {
     let mut pairs = Vec::new();
     for (k, item) in text.split(',').enumerate() {
         let item = item.trim();
@@ -211,13 +252,24 @@ fn parse_pairs(text: &str) -> Result<Vec<Pair>, String> {
             .split_once('/')
             .ok_or_else(|| format!("pair {} `{item}`: expected FIRST/SECOND, e.g. \"N/Omega\"", k + 1))?;
         let cond = |s: &str| {
-            Condition::parse(s).ok_or_else(|| {
+            let c = Condition::parse(s).ok_or_else(|| {
                 format!(
-                    "pair {} `{item}`: unknown condition `{}` (expected N, F, Omega or C)",
+                    "pair {} `{item}`: unknown condition `{}` (expected {})",
                     k + 1,
-                    s.trim()
+                    s.trim(),
+                    list_conditions(conditions, "or")
                 )
-            })
+            })?;
+            if conditions.contains(&c) {
+                Ok(c)
+            } else {
+                Err(format!(
+                    "pair {} `{item}`: {c} is not one of the plan's conditions ({}; a plan that \
+                     compares others lists them in `conditions`)",
+                    k + 1,
+                    list_conditions(conditions, "and")
+                ))
+            }
         };
         let pair = Pair {
             first: cond(a)?,
@@ -231,29 +283,34 @@ fn parse_pairs(text: &str) -> Result<Vec<Pair>, String> {
     Ok(pairs)
 }
 
-/// Every unordered pair of the four conditions equally often; orders within one of each other.
-fn check_block(pairs: &[Pair]) -> Result<(), String> {
-    let mut ordered = [[0usize; 4]; 4];
+/// Every unordered pair of the plan's conditions equally often; orders within one of each other.
+/// The pairs are of `conditions` (checked by [`parse_pairs`]).
+fn check_block(pairs: &[Pair], conditions: &[Condition]) -> Result<(), String> {
+    let k = conditions.len();
+    let at = |c: Condition| conditions.iter().position(|x| *x == c).expect("a condition of the plan");
+    let mut ordered = vec![vec![0usize; k]; k];
     for p in pairs {
-        ordered[p.first.index()][p.second.index()] += 1;
+        ordered[at(p.first)][at(p.second)] += 1;
     }
-    let all = Condition::ALL;
+    let all = conditions;
     let count = |i: usize, j: usize| ordered[i][j] + ordered[j][i];
-    let pairs_of = || (0..4).flat_map(|i| (i + 1..4).map(move |j| (i, j)));
+    let pairs_of = || (0..k).flat_map(move |i| (i + 1..k).map(move |j| (i, j)));
     for (i, j) in pairs_of() {
         if count(i, j) == 0 {
             return Err(format!(
-                "the pair {}/{} is never flown (every pair of N, F, Omega and C must be)",
-                all[i], all[j]
+                "the pair {}/{} is never flown (every pair of {} must be)",
+                all[i],
+                all[j],
+                list_conditions(conditions, "and")
             ));
         }
     }
-    let k = count(0, 1);
+    let times = count(0, 1);
     for (i, j) in pairs_of() {
         let c = count(i, j);
-        if c != k {
+        if c != times {
             return Err(format!(
-                "the pair {}/{} is flown {c} times but {}/{} {k} times (every pair must be \
+                "the pair {}/{} is flown {c} times but {}/{} {times} times (every pair must be \
                  flown equally often)",
                 all[i], all[j], all[0], all[1]
             ));
@@ -386,5 +443,100 @@ mod tests {
         assert!(e.contains("no pilot"), "{e}");
         let e = refusal(&small("roll = 7"));
         assert!(e.starts_with("p.toml:6: pilots.1.roll: expected a string"), "{e}");
+    }
+
+    /// `small` with a `conditions` line at the top: the pilot's line is then line 7.
+    fn with_conditions(conditions: &str, pilot_line: &str) -> String {
+        format!("conditions = {conditions}\n{}", small(pilot_line))
+    }
+
+    #[test]
+    fn a_plan_lists_its_conditions() {
+        let plan = Plan::parse(
+            "p.toml",
+            &with_conditions("[\"MPC\", \"N\", \"C\"]", "roll = \"C/MPC, N/C, MPC/N\""),
+        )
+        .unwrap();
+        // Kept in report order, whatever the order written.
+        assert_eq!(plan.conditions, [Condition::N, Condition::C, Condition::Mpc]);
+        let pairs = &plan.pilot("1").unwrap().blocks[0].pairs;
+        assert_eq!(
+            pairs[0],
+            Pair {
+                first: Condition::C,
+                second: Condition::Mpc
+            }
+        );
+        assert_eq!(pairs.len(), 3);
+        // All five, each pair once.
+        let five = "roll = \"N/F, Omega/C, F/Omega, C/N, N/Omega, F/C, MPC/N, F/MPC, MPC/Omega, C/MPC\"";
+        let plan = Plan::parse("p.toml", &with_conditions("[\"N\", \"F\", \"Omega\", \"C\", \"MPC\"]", five)).unwrap();
+        assert_eq!(plan.conditions, Condition::EVERY);
+        // Two are enough.
+        let plan = Plan::parse("p.toml", &with_conditions("[\"mpc\", \"c\"]", "roll = \"MPC/C, C/MPC\"")).unwrap();
+        assert_eq!(plan.conditions, [Condition::C, Condition::Mpc]);
+        // Without the key, the thesis's four.
+        let plan = Plan::parse("p.toml", &small("roll = \"N/F, Omega/C, F/Omega, C/N, N/Omega, F/C\"")).unwrap();
+        assert_eq!(plan.conditions, Condition::ALL);
+    }
+
+    #[test]
+    fn a_missing_pair_of_the_plans_conditions_is_refused() {
+        let e = refusal(&with_conditions("[\"C\", \"MPC\", \"N\"]", "roll = \"C/MPC, N/C, C/N, MPC/N\""));
+        assert_eq!(
+            e,
+            "p.toml:7: pilots.1.roll: the pair N/MPC is flown 1 times but N/C 2 times (every pair \
+             must be flown equally often)"
+        );
+        let e = refusal(&with_conditions("[\"C\", \"MPC\", \"N\"]", "roll = \"C/MPC, N/C\""));
+        assert_eq!(
+            e,
+            "p.toml:7: pilots.1.roll: the pair N/MPC is never flown (every pair of N, C and MPC \
+             must be)"
+        );
+        let e = refusal(&with_conditions("[\"C\", \"MPC\", \"N\"]", "roll = \"MPC/MPC, C/MPC, N/C, MPC/N\""));
+        assert!(
+            e.starts_with("p.toml:7: pilots.1.roll: pair 1 `MPC/MPC`") && e.contains("itself"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_condition_outside_the_plans_list_is_refused_naming_pilot_scenario_and_pair() {
+        // The thesis's default four: MPC needs `conditions`.
+        let e = refusal(&small("roll = \"N/F, Omega/C, F/Omega, C/N, N/Omega, F/MPC\""));
+        assert_eq!(
+            e,
+            "p.toml:6: pilots.1.roll: pair 6 `F/MPC`: MPC is not one of the plan's conditions (N, \
+             F, Omega and C; a plan that compares others lists them in `conditions`)"
+        );
+        let e = refusal(&with_conditions("[\"C\", \"MPC\", \"N\"]", "roll = \"C/MPC, F/C, MPC/N\""));
+        assert!(
+            e.starts_with("p.toml:7: pilots.1.roll: pair 2 `F/C`: F is not one of the plan's conditions (N, C and MPC;"),
+            "{e}"
+        );
+        // A name no condition has.
+        let e = refusal(&with_conditions("[\"C\", \"MPC\", \"N\"]", "roll = \"C/MPC, N/C, MPX/N\""));
+        assert_eq!(
+            e,
+            "p.toml:7: pilots.1.roll: pair 3 `MPX/N`: unknown condition `MPX` (expected N, C or MPC)"
+        );
+    }
+
+    #[test]
+    fn a_bad_conditions_list_is_refused_with_its_line() {
+        let line = "roll = \"C/MPC, N/C, MPC/N\"";
+        let e = refusal(&with_conditions("[\"C\", \"MPX\", \"N\"]", line));
+        assert_eq!(e, "p.toml:1: conditions: unknown condition `MPX` (expected N, F, Omega, C or MPC)");
+        let e = refusal(&with_conditions("[\"C\", \"MPC\", \"c\"]", line));
+        assert_eq!(e, "p.toml:1: conditions: `C` is listed twice");
+        let e = refusal(&with_conditions("[\"MPC\"]", line));
+        assert_eq!(e, "p.toml:1: conditions: a plan compares at least two conditions, found 1");
+        let e = refusal(&with_conditions("[]", line));
+        assert!(e.contains("at least two conditions, found 0"), "{e}");
+        let e = refusal(&with_conditions("\"C, MPC, N\"", line));
+        assert_eq!(e, "p.toml:1: conditions: expected an array of strings, found a string");
+        let e = refusal(&with_conditions("[\"C\", 3]", line));
+        assert_eq!(e, "p.toml:1: conditions: expected a string, found an integer");
     }
 }

@@ -9,7 +9,6 @@ use plotters::style::FontStyle;
 use crate::error::Error;
 
 use super::analysis::Report;
-use super::Condition;
 
 static FONT: Once = Once::new();
 
@@ -27,7 +26,8 @@ fn plot_error(path: &Path, e: impl std::fmt::Display) -> Error {
 }
 
 /// Draw the total scores of every scenario of `report` as bar charts, two panels a row, like
-/// Figure 7.18, with the expected score under H0 (n (t_c - 1) / 2) as a dashed line.
+/// Figure 7.18, with the expected score under H0 (n (t_c - 1) / 2) as a dashed line: one bar a
+/// condition of the report, in report order.
 pub fn plot_scores(report: &Report, path: &Path) -> Result<(), Error> {
     register_font();
     let n = report.scenarios.len().max(1);
@@ -37,6 +37,7 @@ pub fn plot_scores(report: &Report, path: &Path) -> Result<(), Error> {
     root.fill(&WHITE).map_err(|e| plot_error(path, e))?;
     let panels = root.margin(10, 10, 10, 10).split_evenly((rows, 2));
     for (k, (panel, s)) in panels.iter().zip(&report.scenarios).enumerate() {
+        let bars = s.conditions.len() as u32;
         let top = s.scores.iter().cloned().fold(0.0, f64::max);
         let ymax = ((top / 2.0).floor() + 2.0) * 2.0; // headroom for the legend
         let letter = (b'a' + (k % 26) as u8) as char;
@@ -45,7 +46,7 @@ pub fn plot_scores(report: &Report, path: &Path) -> Result<(), Error> {
             .margin(12)
             .x_label_area_size(45)
             .y_label_area_size(50)
-            .build_cartesian_2d((0u32..3u32).into_segmented(), 0.0..ymax)
+            .build_cartesian_2d((0u32..bars - 1).into_segmented(), 0.0..ymax)
             .map_err(|e| plot_error(path, e))?;
         chart
             .configure_mesh()
@@ -57,7 +58,7 @@ pub fn plot_scores(report: &Report, path: &Path) -> Result<(), Error> {
             .axis_desc_style(("sans-serif", 17))
             .x_label_formatter(&|v| match v {
                 SegmentValue::CenterOf(i) | SegmentValue::Exact(i) => {
-                    Condition::ALL.get(*i as usize).map(|c| c.symbol().to_string()).unwrap_or_default()
+                    s.conditions.get(*i as usize).map(|c| c.symbol().to_string()).unwrap_or_default()
                 }
                 SegmentValue::Last => String::new(),
             })
@@ -67,7 +68,7 @@ pub fn plot_scores(report: &Report, path: &Path) -> Result<(), Error> {
             .map_err(|e| plot_error(path, e))?;
         let fill = RGBColor(70, 110, 170);
         chart
-            .draw_series(Condition::ALL.iter().enumerate().map(|(i, c)| {
+            .draw_series(s.conditions.iter().enumerate().map(|(i, c)| {
                 let i = i as u32;
                 let mut bar = Rectangle::new(
                     [(SegmentValue::Exact(i), 0.0), (SegmentValue::Exact(i + 1), s.score(*c))],
@@ -77,7 +78,7 @@ pub fn plot_scores(report: &Report, path: &Path) -> Result<(), Error> {
                 bar
             }))
             .map_err(|e| plot_error(path, e))?;
-        let expected = s.n as f64 * (Condition::ALL.len() as f64 - 1.0) / 2.0;
+        let expected = s.n as f64 * (s.conditions.len() as f64 - 1.0) / 2.0;
         chart
             .draw_series(DashedLineSeries::new(
                 [(SegmentValue::Exact(0), expected), (SegmentValue::Last, expected)],

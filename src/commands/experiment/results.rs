@@ -2,7 +2,7 @@
 //!
 //! Columns (matched by name, in any order; other columns are ignored):
 //! `pilot, scenario, first, second, verdict` and, as [`run_plan`](super::run_plan) writes it,
-//! `timestamp` (RFC 3339, UTC). `first` and `second` are conditions (`N`, `F`, `Omega`, `C`) in
+//! `timestamp` (RFC 3339, UTC). `first` and `second` are conditions (`N`, `F`, `Omega`, `C`, `MPC`) in
 //! the order flown; `verdict` is `first`, `second` or `tie`: the condition whose motion fidelity
 //! the pilot rated higher, or a tie (Section 7.1.4). A malformed file is refused naming its line
 //! and column.
@@ -169,7 +169,10 @@ pub fn parse_results(source: &str, text: &str) -> Result<Vec<ResultRow>, InputEr
                     line,
                     COLUMNS[c],
                     col(c),
-                    format!("expected a condition N, F, Omega or C, found {v:?}"),
+                    format!(
+                        "expected a condition {}, found {v:?}",
+                        super::list_conditions(&Condition::EVERY, "or")
+                    ),
                 )
             })
         };
@@ -241,6 +244,9 @@ mod tests {
         assert_eq!(rows[0].first, Condition::C);
         assert_eq!(rows[0].pilot, "2");
         assert_eq!(rows[0].timestamp, None);
+        let rows = parse_results("r.csv", "pilot,scenario,first,second,verdict\n1,wind,MPC,C,first\n").unwrap();
+        assert_eq!((rows[0].first, rows[0].winner()), (Condition::Mpc, Some(Condition::Mpc)));
+        assert_eq!(to_csv(&rows, false), "1,wind,MPC,C,first,\n");
     }
 
     #[test]

@@ -20,7 +20,8 @@ use super::Condition;
 
 /// What the experiment needs of the motion system: the daemon's control service, or a stand-in.
 pub trait MotionControl {
-    /// Select the tuning (by the daemon's name: `sN-f`, `sN-omega`, `sN-c`, `n`), while parked.
+    /// Select the tuning (by the daemon's name: `sN-f`, `sN-omega`, `sN-c`, `n`, `mpc`), while
+    /// parked.
     fn set_tuning(&mut self, name: &str) -> Result<(), Error>;
     /// Move from the park position into motion.
     fn engage(&mut self) -> Result<(), Error>;

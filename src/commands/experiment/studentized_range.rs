@@ -1,5 +1,6 @@
 //! The studentized range for infinite degrees of freedom: the range of `t` independent standard
-//! normal variables (the W_{t_c, alpha} of eq. 7.10).
+//! normal variables (the W_{t_c, alpha} of eq. 7.10), for any number of conditions `t >= 2`
+//! (computed, not a table: a plan may compare two to five conditions).
 //!
 //! P(W <= q) = t * integral over z of phi(z) * (Phi(z) - Phi(z - q))^(t - 1) dz, integrated by
 //! composite Simpson's rule over |z| <= 9 (phi is below 1e-17 outside), and the quantile found
@@ -76,6 +77,11 @@ mod tests {
         assert!((upper_quantile(0.05, 3) - 3.314).abs() < 1e-3);
         assert!((upper_quantile(0.05, 10) - 4.474).abs() < 1e-3);
         assert!((upper_quantile(0.01, 4) - 4.403).abs() < 1e-3);
+        // The t_c of plans with three or five conditions (the MPC beside C and N, or beside all
+        // four): 2.902 and 3.478 at 10 %, 3.858 at 5 % (Harter's tables, infinite df).
+        assert!((upper_quantile(0.10, 3) - 2.902).abs() < 1e-3);
+        assert!((upper_quantile(0.05, 5) - 3.858).abs() < 1e-3);
+        assert!((upper_quantile(0.10, 5) - 3.478).abs() < 1e-3);
     }
 
     #[test]
