@@ -147,7 +147,7 @@ fn three_conditions_the_mpc_always_preferred_ranks_first() {
         assert_eq!(s.score(Mpc), 7.0);
         assert!(s.score(F).is_nan(), "F is not compared");
         assert_eq!((s.t1 + s.t2, s.ties), (9, 3));
-        // R+ = n (t_c - 1) - n/2 = 6; W for three means (Harter's table: 3.314, 2.902).
+        // R+ = n (t_c - 1) - n/2 = 6; W for three means (published tables: 3.314, 2.902).
         let r5 = s.range_test(0.05).unwrap();
         let r10 = s.range_test(0.10).unwrap();
         assert!((r5.w - 3.314).abs() < 1e-3 && (r10.w - 2.902).abs() < 1e-3, "{} {}", r5.w, r10.w);
@@ -218,7 +218,7 @@ fn five_conditions_rank_as_constructed() {
     // n = 3: the better wins twice and ties once: a_i = 2 (rank below) + 0.5 * 4.
     assert_eq!(s.n, 3);
     assert_eq!(s.scores, [2.0, 4.0, 6.0, 8.0, 10.0]);
-    // W for five means (Harter's table: 3.858 at 5 %, 3.478 at 10 %); R+ = 3 * 4 - 1.5.
+    // W for five means (published tables: 3.858 at 5 %, 3.478 at 10 %); R+ = 3 * 4 - 1.5.
     let r5 = s.range_test(0.05).unwrap();
     assert!((r5.w - 3.858).abs() < 1e-3, "{}", r5.w);
     assert!((s.range_test(0.10).unwrap().w - 3.478).abs() < 1e-3);

@@ -78,7 +78,7 @@ mod tests {
         assert!((upper_quantile(0.05, 10) - 4.474).abs() < 1e-3);
         assert!((upper_quantile(0.01, 4) - 4.403).abs() < 1e-3);
         // The t_c of plans with three or five conditions (the MPC beside C and N, or beside all
-        // four): 2.902 and 3.478 at 10 %, 3.858 at 5 % (Harter's tables, infinite df).
+        // four): 2.902 and 3.478 at 10 %, 3.858 at 5 % (published tables, infinite df).
         assert!((upper_quantile(0.10, 3) - 2.902).abs() < 1e-3);
         assert!((upper_quantile(0.05, 5) - 3.858).abs() < 1e-3);
         assert!((upper_quantile(0.10, 5) - 3.478).abs() < 1e-3);
