@@ -182,7 +182,7 @@ fn read_conditions(root: &TableReader<'_>) -> Result<Vec<Condition>, InputError>
                 format!(
                     "unknown condition `{}` (expected {})",
                     name.trim(),
-                    super::list_conditions(&Condition::EVERY, "or")
+                    list_conditions(&Condition::EVERY, "or")
                 ),
             )
         })?;
