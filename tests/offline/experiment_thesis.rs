@@ -163,7 +163,7 @@ fn table_7_3_merits_gamma_nu_and_tests_come_out() {
         assert_eq!(fit.model, Model::Ties);
         assert!(fit.estimate.fit.converged && fit.estimate.starts_agree, "{name}");
         let m = merits_relative_to_n(fit);
-        for c in Condition::ALL {
+        for c in Condition::THESIS {
             assert_2dp(&format!("{name} merit {c}"), m[c.index()], merits[c.index()]);
         }
         assert_eq!(fit.params().gamma, 1.0);
@@ -177,7 +177,7 @@ fn table_7_3_merits_gamma_nu_and_tests_come_out() {
         let fit = bt.with_order.as_ref().unwrap();
         assert!(fit.estimate.fit.converged && fit.estimate.starts_agree, "{name}");
         let m = merits_relative_to_n(fit);
-        for c in Condition::ALL {
+        for c in Condition::THESIS {
             assert_2dp(&format!("{name} merit {c}"), m[c.index()], merits[c.index()]);
         }
         assert_2dp(&format!("{name} gamma"), fit.params().gamma, gamma);

@@ -46,13 +46,13 @@ pub enum Condition {
 impl Condition {
     /// The thesis's four conditions, in the order of its tables (N, F, Ω, C): what a plan compares
     /// when it does not list its `conditions`.
-    pub const ALL: [Condition; 4] = [Condition::N, Condition::F, Condition::Omega, Condition::C];
+    pub const THESIS: [Condition; 4] = [Condition::N, Condition::F, Condition::Omega, Condition::C];
 
     /// Every condition hexcue can fly, in report order: the thesis's four, then MPC.
     pub const EVERY: [Condition; 5] = [Condition::N, Condition::F, Condition::Omega, Condition::C, Condition::Mpc];
 
     /// The index of this condition in [`Condition::EVERY`] (for the thesis's four, also in
-    /// [`Condition::ALL`]).
+    /// [`Condition::THESIS`]).
     pub fn index(self) -> usize {
         self as usize
     }
@@ -152,9 +152,9 @@ mod tests {
 
     #[test]
     fn names_round_trip() {
-        for c in Condition::ALL {
+        for c in Condition::THESIS {
             assert_eq!(Condition::parse(c.name()), Some(c));
-            assert_eq!(Condition::ALL[c.index()], c);
+            assert_eq!(Condition::THESIS[c.index()], c);
         }
         assert_eq!(Condition::parse("Ω"), Some(Condition::Omega));
         assert_eq!(Condition::parse("X"), None);
@@ -168,7 +168,7 @@ mod tests {
 
     #[test]
     fn lists_read_as_sentences() {
-        assert_eq!(list_conditions(&Condition::ALL, "and"), "N, F, Omega and C");
+        assert_eq!(list_conditions(&Condition::THESIS, "and"), "N, F, Omega and C");
         assert_eq!(list_conditions(&Condition::EVERY, "or"), "N, F, Omega, C or MPC");
         assert_eq!(list_conditions(&[Condition::C, Condition::Mpc], "and"), "C and MPC");
     }

@@ -99,7 +99,7 @@ pub struct Plan {
     pub source: String,
     pub title: Option<String>,
     /// The conditions the plan compares, in report order (N, F, Omega, C, MPC; see
-    /// [`Condition::EVERY`]) whatever the order written; [`Condition::ALL`] when the plan does
+    /// [`Condition::EVERY`]) whatever the order written; [`Condition::THESIS`] when the plan does
     /// not list them.
     pub conditions: Vec<Condition>,
     /// The scenarios, in the order written.
@@ -172,7 +172,7 @@ impl Plan {
 /// `conditions = ["N", "MPC", ...]`: two or more distinct conditions, kept in report order.
 fn read_conditions(root: &TableReader<'_>) -> Result<Vec<Condition>, InputError> {
     let Some(names) = root.opt_str_array("conditions")? else {
-        return Ok(Condition::ALL.to_vec());
+        return Ok(Condition::THESIS.to_vec());
     };
     let mut conditions: Vec<Condition> = Vec::new();
     for name in names {
@@ -477,7 +477,7 @@ mod tests {
         assert_eq!(plan.conditions, [Condition::C, Condition::Mpc]);
         // Without the key, the thesis's four.
         let plan = Plan::parse("p.toml", &small("roll = \"N/F, Omega/C, F/Omega, C/N, N/Omega, F/C\"")).unwrap();
-        assert_eq!(plan.conditions, Condition::ALL);
+        assert_eq!(plan.conditions, Condition::THESIS);
     }
 
     #[test]
