@@ -431,6 +431,9 @@ pub struct Args {
     /// With --loop-seconds: this many busy threads compete for the CPUs.
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub load: usize,
+    /// The platform driver's `--spin-us` in the driver latency figure.
+    #[arg(long, value_name = "US", default_value_t = crate::runtime::driver::DEFAULT_SPIN_US, value_parser = clap::value_parser!(u64).range(0..=2000))]
+    pub driver_spin_us: u64,
     /// Instead, measure the evaluation rate of `hexcue tune` and `hexcue sweep` (JSON).
     #[arg(long)]
     pub evaluations: bool,
@@ -471,8 +474,13 @@ pub fn main(a: &Args) -> Result<(), Error> {
     let mut r = run(&config, &geometry, a.ticks)?;
     r["cpu_dma_latency_held_us"] = serde_json::json!(held_latency.as_ref().map(|_| config.loop_.cpu_dma_latency_us));
     // What a platform driver adds from the daemon's publish to its packet (docs/drivers.md).
-    r["driver_udp_latency_us"] =
-        crate::runtime::driver::latency::bench_latency(&geometry, 2000, 2_000_000, crate::commands::platform::driver_priority(&config))?;
+    r["driver_udp_latency_us"] = crate::runtime::driver::latency::bench_latency(
+        &geometry,
+        2000,
+        2_000_000,
+        crate::commands::platform::driver_priority(&config),
+        a.driver_spin_us,
+    )?;
     if a.json {
         crate::commands::say_json(&r);
     } else {

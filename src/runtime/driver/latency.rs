@@ -33,14 +33,16 @@ pub const GOAL_P99_US: f64 = 50.0;
 /// with the same config, and the publishing side one above it, where the daemon's wire thread
 /// stands: the figure is the deployed driver's, not a normal-priority thread's wake-up on a busy
 /// machine.
-pub fn bench_latency(geometry: &Geometry, samples: usize, period_ns: u64, priority: i32) -> Result<serde_json::Value, Error> {
+/// `spin_us`: the driver's `--spin-us`.
+pub fn bench_latency(geometry: &Geometry, samples: usize, period_ns: u64, priority: i32, spin_us: u64) -> Result<serde_json::Value, Error> {
     std::thread::scope(|scope| {
         std::thread::Builder::new()
             .name("hexcue-bench-wire".into())
             .spawn_scoped(scope, || {
                 let granted = priority <= 0 || rt::set_realtime_priority(priority + 1).is_ok();
-                let mut figures = time_driver(geometry, samples, period_ns, if granted { priority } else { 0 })?;
+                let mut figures = time_driver(geometry, samples, period_ns, if granted { priority } else { 0 }, spin_us)?;
                 figures["realtime_priority"] = json!(if granted { priority } else { 0 });
+                figures["spin_us"] = json!(spin_us);
                 Ok(figures)
             })
             .map_err(|e| Error::runtime(format!("driver latency bench: {e}")))?
@@ -49,7 +51,7 @@ pub fn bench_latency(geometry: &Geometry, samples: usize, period_ns: u64, priori
     })
 }
 
-fn time_driver(geometry: &Geometry, samples: usize, period_ns: u64, priority: i32) -> Result<serde_json::Value, Error> {
+fn time_driver(geometry: &Geometry, samples: usize, period_ns: u64, priority: i32, spin_us: u64) -> Result<serde_json::Value, Error> {
     let prefix = format!("hexcue-bench-driver-{}", std::process::id());
     let io = |e: std::io::Error| Error::runtime(format!("driver latency bench: {e}"));
     let receiver = UdpSocket::bind("127.0.0.1:0").map_err(io)?;
@@ -77,7 +79,7 @@ fn time_driver(geometry: &Geometry, samples: usize, period_ns: u64, priority: i3
                     seconds: None,
                     realtime_priority: priority,
                     lock_memory: false,
-                    spin_ns: super::DEFAULT_SPIN_US * 1000,
+                    spin_ns: spin_us * 1000,
                 };
                 run(&mut d, &g, &options, &stop, &mut |_| false)
             })
