@@ -12,7 +12,7 @@
 //! A copy of an MPC motion (the loop's cache-warming shadow, the spare slot of the blend) is
 //! detached from the solver: it never hands over a request, and falls back.
 
-use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::thread::Thread;
 use std::time::{Duration, Instant};
@@ -35,15 +35,19 @@ pub enum SolveWait {
     Complete,
 }
 
-/// The SCHED_FIFO priority of the solver threads started from now on (0: as the thread that
-/// builds the motion). The daemon sets it below its drivers' and bridges' and above the flight
-/// model's: a solve the flight model or a build can preempt misses its budget, and a solver that
-/// preempts a driver delays the commands on their way out.
-static SOLVER_PRIORITY: AtomicI32 = AtomicI32::new(0);
+/// How a solver thread sets itself up as it starts: a function that gives the calling thread a
+/// SCHED_FIFO priority, and the priority. The daemon sets it (below its drivers' and bridges' and
+/// above the flight model's: a solve the flight model or a build can preempt misses its budget,
+/// and a solver that preempts a driver delays the commands on their way out); offline there is
+/// none. A function, so that the chain does not depend on the runtime that provides it.
+pub type SetPriority = fn(i32) -> Result<(), String>;
 
-/// Set the priority of the solver threads of the MPC motions built from now on.
-pub fn set_solver_priority(priority: i32) {
-    SOLVER_PRIORITY.store(priority.clamp(0, 99), Ordering::Relaxed);
+static SOLVER_SETUP: std::sync::Mutex<Option<(SetPriority, i32)>> = std::sync::Mutex::new(None);
+
+/// Set how the solver threads of the MPC motions built from now on set themselves up (None: as
+/// the thread that builds the motion).
+pub fn set_solver_priority(setup: Option<(SetPriority, i32)>) {
+    *SOLVER_SETUP.lock().unwrap_or_else(|e| e.into_inner()) = setup;
 }
 
 /// Offline, a solve that has not come in this long is taken as lost (the solver's thread died).
@@ -205,9 +209,9 @@ impl MpcMotion {
 
 /// The solver's thread: sleep until woken, solve the newest request, hand the solution over.
 fn solve_loop(mut solver: QpSolver, mut requests: Output<Request>, mut solutions: Input<Solution>, stop: Arc<AtomicBool>) {
-    let priority = SOLVER_PRIORITY.load(Ordering::Relaxed);
-    if priority > 0 {
-        if let Err(e) = crate::runtime::rt::set_realtime_priority(priority) {
+    let setup = *SOLVER_SETUP.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some((set_priority, priority)) = setup.filter(|&(_, p)| p > 0) {
+        if let Err(e) = set_priority(priority) {
             tracing::warn!("the MPC's solver: SCHED_FIFO {priority} refused ({e}); solving at normal priority");
         }
     }

@@ -137,9 +137,9 @@ pub fn mpc_ticks(config: &Config, geometry: &Geometry, ticks: usize) -> Result<M
     let tuning = Tuning::load("mpc", &config.tuning_dir, &[])?;
     let samples = demo_samples(config)?;
     // The solver thread starts with the motion: at the daemon's priority for it, as in serve.
-    crate::chain::mpc::set_solver_priority(solver_priority);
+    crate::chain::mpc::set_solver_priority(Some((crate::runtime::rt::set_realtime_priority, solver_priority)));
     let mut core = replay_core(&tuning, config, geometry, &samples[0]);
-    crate::chain::mpc::set_solver_priority(0);
+    crate::chain::mpc::set_solver_priority(None);
     let period = config.period_ns();
     let mut m = MpcTicks {
         tick: crate::runtime::latency::Latency::new(),

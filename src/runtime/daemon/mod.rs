@@ -143,7 +143,7 @@ pub fn prepare(config: &Config) -> Result<(BTreeMap<String, Tuning>, Geometry), 
 /// Run the daemon until SIGINT or SIGTERM has parked the platform.
 pub fn serve(config: &Config, options: &ServeOptions) -> Result<(), Error> {
     let started_ns = rt::now_ns();
-    crate::chain::mpc::set_solver_priority(mpc_solver_priority(&config.loop_));
+    crate::chain::mpc::set_solver_priority(Some((rt::set_realtime_priority, mpc_solver_priority(&config.loop_))));
     let (tunings, geometry) = prepare(config)?;
     let shared = Arc::new(Shared::default());
     {
