@@ -259,11 +259,13 @@ fn bursts_of_nan_and_absurd_samples_are_rejected_and_the_actuators_do_not_jump()
         .map(|(i, _)| i)
         .collect();
     assert!(invalid.len() >= 30, "{} ticks flagged invalid", invalid.len());
-    // The legs move on as before: no step beyond what they did just before the bursts.
+    // The legs move on as before: no step a tick beyond what they did just before the bursts.
+    // A step is per tick of time: commands skipped after an overrun (a busy machine) or missed
+    // by the recorder make two recorded commands several ticks apart.
     let step = |i: usize| {
-        (0..6)
-            .map(|k| (r.commands[i].1.length_m[k] - r.commands[i - 1].1.length_m[k]).abs())
-            .fold(0.0, f64::max)
+        let (a, b) = (&r.commands[i - 1].1, &r.commands[i].1);
+        let ticks = b.seq.saturating_sub(a.seq).max(1) as f64;
+        (0..6).map(|k| (b.length_m[k] - a.length_m[k]).abs()).fold(0.0, f64::max) / ticks
     };
     let first = invalid[0];
     let before = (first.saturating_sub(90)..first).filter(|&i| i > 0).map(step).fold(0.0, f64::max);

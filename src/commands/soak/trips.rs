@@ -81,6 +81,21 @@ pub fn machine_stall_over(trip: &Trip, stalls: &[MachineStall]) -> Option<Machin
     (best.overlap(start, end) + UNEXPLAINED_REST_NS >= gap_ns).then_some(best)
 }
 
+/// How long the machine watcher was kept from running on each CPU over the gap a trip closed,
+/// ns (its stalls over the gap, summed per CPU): the machine's share of a gap that no single
+/// stall explains, shown beside the class, not part of it.
+pub fn stalled_over_gap(trip: &Trip, stalls: &[MachineStall], cpus: usize) -> Option<Vec<u64>> {
+    let gap_ns = (trip.gap_s? * 1e9) as u64;
+    let start = trip.gap_start_ns.unwrap_or(trip.time_ns.saturating_sub(WATCHDOG_NS));
+    let mut by_cpu = vec![0; cpus];
+    for m in stalls {
+        if let Some(total) = by_cpu.get_mut(m.cpu) {
+            *total += m.overlap(start, start + gap_ns);
+        }
+    }
+    Some(by_cpu)
+}
+
 /// One fault the soak injected.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Injected {
@@ -188,6 +203,8 @@ pub fn table(trips: &[Trip], events: &[Injected], daemon: &[DaemonView], stalls:
         .map(|trip| {
             let class = classify(trip, events, daemon, stalls);
             let stall = machine_stall_over(trip, stalls);
+            let cpus = stalls.iter().map(|m| m.cpu + 1).max().unwrap_or(0);
+            let stalled = stalled_over_gap(trip, stalls, cpus);
             let (before, after) = around(trip.time_ns, daemon);
             json!({
                 "time_s": rel(trip.time_ns),
@@ -199,6 +216,7 @@ pub fn table(trips: &[Trip], events: &[Injected], daemon: &[DaemonView], stalls:
                 "nearest_event": nearest_before(trip.time_ns, events)
                     .map(|e| json!({"kind": e.kind, "start_s": rel(e.start_ns), "end_s": rel(e.end_ns)})),
                 "machine_stall": stall.map(|m| json!({"cpu": m.cpu, "woke_s": rel(m.woke_ns), "late_ms": m.late_ns as f64 / 1e6})),
+                "watcher_stalled_ms_by_cpu": stalled.map(|v| v.iter().map(|&ns| ns as f64 / 1e6).collect::<Vec<_>>()),
                 "daemon_before": view(before),
                 "daemon_after": view(after),
             })
@@ -209,6 +227,36 @@ pub fn table(trips: &[Trip], events: &[Injected], daemon: &[DaemonView], stalls:
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_watchers_stalls_over_a_gap_are_summed_per_cpu() {
+        // The 2026-12-15 quiet hour's trip at 3478.8 s: a 132.5 ms gap over which the two CPUs'
+        // watchers stalled in turn, about 30 ms each, none long enough alone to explain it.
+        let t0 = 3_478_660 * MS;
+        let trip = Trip {
+            time_ns: t0 + 101 * MS,
+            gap_s: Some(0.1325),
+            gap_start_ns: Some(t0),
+            publish_gap_s: Some(0.1324),
+        };
+        let stall = |cpu, woke_after_start_ms: u64, late_ms: u64| MachineStall {
+            cpu,
+            woke_ns: t0 + woke_after_start_ms * MS,
+            late_ns: late_ms * MS,
+        };
+        // CPU 1: 2..33 and 69..101 ms of the gap; CPU 0: 35..67 and 101..132 ms.
+        let stalls = [stall(1, 33, 31), stall(0, 67, 32), stall(1, 101, 32), stall(0, 132, 31)];
+        assert_eq!(machine_stall_over(&trip, &stalls), None, "no single stall covers the gap but 50 ms");
+        assert_eq!(stalled_over_gap(&trip, &stalls, 2), Some(vec![63 * MS, 63 * MS]));
+        let earlier = [stall(0, 10, 30)];
+        assert_eq!(
+            stalled_over_gap(&trip, &earlier, 2),
+            Some(vec![10 * MS, 0]),
+            "only the part inside the gap"
+        );
+        let open = Trip { gap_s: None, ..trip };
+        assert_eq!(stalled_over_gap(&open, &stalls, 2), None, "a gap that never closed has no length");
+    }
 
     const S: u64 = 1_000_000_000;
     const MS: u64 = 1_000_000;
