@@ -73,7 +73,7 @@ pub fn run(config: &Config, geometry: &Geometry, ticks: usize) -> Result<serde_j
             "iterations": {"p50": mpc.iterations.quantile(0.5), "p99": mpc.iterations.quantile(0.99), "max": mpc.iterations.max()},
             "not_solved": mpc.not_solved,
             "solver_priority": mpc.solver_priority,
-            "note": "the shipped mpc tuning on the demo flight, every tick waiting for its solve (no budget); solve: the solver thread's wall time from the tick's request to its solution, at the daemon's solver priority; the goal is p99 <= 1500 us, max <= 3000 us",
+            "note": "the shipped mpc tuning on the demo flight after 180 ticks of warm-up, every tick waiting for its solve (no budget); solve: the solver thread's wall time from the tick's request to its solution, at the daemon's solver priority; the goal is p99 <= 1500 us, max <= 3000 us",
         },
         "ticks_per_variant": ticks,
         "note": "the daemon's per-tick function (validation, MDA, buffet, cab motion, perception and vestibular model, kinematics, limiter, state machine) on the demo flight, in a hot loop after a second's warm-up, HdrHistogram; includes ~20 ns of clock reads",
@@ -118,6 +118,9 @@ fn demo_samples(config: &Config) -> Result<Vec<crate::chain::validate::AircraftS
 /// Ticks of the MPC timed by the bench at most: a tick costs about a millisecond.
 pub const MPC_TICKS: usize = 5400;
 
+/// Ticks of the MPC run before the bench times them.
+pub const MPC_WARMUP_TICKS: usize = 180;
+
 /// What the bench measures of the MPC.
 pub struct MpcTicks {
     /// The whole tick, solve included, ns.
@@ -148,10 +151,15 @@ pub fn mpc_ticks(config: &Config, geometry: &Geometry, ticks: usize) -> Result<M
         not_solved: 0,
         solver_priority,
     };
-    for k in 0..ticks {
+    // A second's warm-up first, as for the other variants: the first solves fault in the
+    // solver's workspace.
+    for k in 0..ticks + MPC_WARMUP_TICKS {
         let s = &samples[k % samples.len()];
         let t0 = now_ns();
         std::hint::black_box(core.tick(k as u64 * period, Some((s, 0)), false));
+        if k < MPC_WARMUP_TICKS {
+            continue;
+        }
         m.tick.record(now_ns() - t0);
         if let Some(solve_s) = core.chain.motion.mpc_solve_s() {
             m.solve.record((solve_s * 1e9) as u64);
@@ -396,6 +404,8 @@ pub fn loop_lateness(config_path: &std::path::Path, seconds: f64, load_threads: 
         "wakeup_lateness_us": loop_lateness,
         "tick_compute_us": {"p50": us(last.compute.p50_ns), "p99": us(last.compute.p99_ns), "p99.9": us(last.compute_p999_ns), "max": us(last.compute.max_ns)},
         "input_age_us": {"p50": us(last.input_age.p50_ns), "p99": us(last.input_age.p99_ns), "p99.9": us(last.input_age_p999_ns), "max": us(last.input_age.max_ns)},
+        "mpc_solve_us": {"p50": us(last.mpc_solve.p50_ns), "p99": us(last.mpc_solve.p99_ns), "max": us(last.mpc_solve.max_ns)},
+        "mpc_fallbacks": last.mpc_fallbacks - first.mpc_fallbacks,
         "baseline": {"wakeup_lateness_us": baseline.summary_us()},
         "lateness_ratio_to_baseline": {
             "p50": ratio_to(last.lateness.p50_ns, &baseline, 0.5),
