@@ -101,16 +101,7 @@ fn flies_a_whole_plan_blind_and_in_order() {
 
     // For each pair: tuning, engage, park, tuning, engage, park.
     let seq = plan.pilot("2").unwrap().sequence();
-    let mut expected = Vec::new();
-    for p in &seq {
-        let number = plan.scenario(&p.scenario).unwrap().number;
-        for c in [p.pair.first, p.pair.second] {
-            expected.push(format!("tuning {}", c.tuning(number)));
-            expected.push("engage".into());
-            expected.push("park".into());
-        }
-    }
-    assert_eq!(control.calls, expected);
+    assert_eq!(control.calls, expected_calls(&plan, "2"));
     // Table C.2: pilot 2 starts with scenario 5 (Windshear), N then F.
     assert_eq!(control.calls[0], "tuning n");
     assert_eq!(control.calls[3], "tuning s5-f");
@@ -317,6 +308,21 @@ fn malformed_or_foreign_results_are_refused_naming_the_line() {
 
 /// The MPC plan flies like the thesis's: the tunings `sN-c`, `mpc` (the same in every scenario)
 /// and `n`, blind, and its results analyse over its three conditions.
+/// The control calls a pilot's run makes, pair by pair: tuning, engage, park for the first
+/// condition, then for the second.
+fn expected_calls(plan: &Plan, pilot: &str) -> Vec<String> {
+    let mut expected = Vec::new();
+    for p in &plan.pilot(pilot).unwrap().sequence() {
+        let number = plan.scenario(&p.scenario).unwrap().number;
+        for c in [p.pair.first, p.pair.second] {
+            expected.push(format!("tuning {}", c.tuning(number)));
+            expected.push("engage".into());
+            expected.push("park".into());
+        }
+    }
+    expected
+}
+
 #[test]
 fn flies_the_mpc_plan_with_its_tunings() {
     let plan = Plan::load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("config/experiments/mpc.toml")).unwrap();
@@ -327,17 +333,7 @@ fn flies_the_mpc_plan_with_its_tunings() {
         let (result, output) = run(&plan, pilot, &path, &mut control, &script(&plan, pilot, 0, 18, &ANSWERS));
         let summary = result.unwrap();
         assert!(summary.complete && summary.recorded_now == 18, "{summary:?}");
-        let seq = plan.pilot(pilot).unwrap().sequence();
-        let mut expected = Vec::new();
-        for p in &seq {
-            let number = plan.scenario(&p.scenario).unwrap().number;
-            for c in [p.pair.first, p.pair.second] {
-                expected.push(format!("tuning {}", c.tuning(number)));
-                expected.push("engage".into());
-                expected.push("park".into());
-            }
-        }
-        assert_eq!(control.calls, expected);
+        assert_eq!(control.calls, expected_calls(&plan, pilot));
         let tunings: Vec<&String> = control.calls.iter().filter(|c| c.starts_with("tuning ")).collect();
         assert_eq!(tunings.len(), 36);
         assert_eq!(
