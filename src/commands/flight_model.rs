@@ -242,14 +242,7 @@ pub fn main(a: &Args) -> Result<(), Error> {
                 .into(),
         );
     }
-    if a.realtime_priority > 0 {
-        if let Err(e) = rt::lock_memory() {
-            tracing::warn!("memory locking refused ({e}); publishing on");
-        }
-        if let Err(e) = rt::set_realtime_priority(a.realtime_priority) {
-            tracing::warn!("SCHED_FIFO {} refused ({e}); publishing at normal priority", a.realtime_priority);
-        }
-    }
+    rt::go_realtime("flight model", a.realtime_priority, a.realtime_priority > 0);
     let stop = crate::commands::stop_flag()?;
     let result = run(
         &a.prefix.resolve(&config),

@@ -51,6 +51,22 @@ pub fn set_realtime_priority(priority: i32) -> Result<(), String> {
     }
 }
 
+/// What a real-time process of hexcue does first: lock its memory (when `lock`) and give the
+/// calling thread SCHED_FIFO `priority` (0: the normal scheduler). A refusal is a warning naming
+/// `who`, and it runs on as it is.
+pub fn go_realtime(who: &str, priority: i32, lock: bool) {
+    if lock {
+        if let Err(e) = lock_memory() {
+            tracing::warn!("{who}: mlockall refused ({e}); running without locked memory");
+        }
+    }
+    if priority > 0 {
+        if let Err(e) = set_realtime_priority(priority) {
+            tracing::warn!("{who}: SCHED_FIFO {priority} refused ({e}); running at normal priority");
+        }
+    }
+}
+
 /// Pin the calling thread to `cpus`.
 pub fn set_affinity(cpus: &[usize]) -> Result<(), String> {
     // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET writes inside it.

@@ -215,19 +215,7 @@ impl Bridge {
 
 /// Run a bridge until `stop` is set; its report.
 pub fn run(options: &BridgeOptions, stop: &AtomicBool) -> Result<BridgeReport, Error> {
-    if options.lock_memory {
-        if let Err(e) = rt::lock_memory() {
-            warn!("bridge: memory locking refused ({e}); running on");
-        }
-    }
-    if options.realtime_priority > 0 {
-        if let Err(e) = rt::set_realtime_priority(options.realtime_priority) {
-            warn!(
-                "bridge: SCHED_FIFO {} refused ({e}); running at normal priority",
-                options.realtime_priority
-            );
-        }
-    }
+    rt::go_realtime("bridge", options.realtime_priority, options.lock_memory);
     let node = transport::node("hexcue-bridge")?;
     let mut bridge = Bridge::bind(options, &node)?;
     info!(

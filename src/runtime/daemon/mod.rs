@@ -241,9 +241,6 @@ pub fn serve(config: &Config, options: &ServeOptions) -> Result<(), Error> {
     Ok(())
 }
 
-/// Real-time settings for the calling thread: the loop's, and the wire thread's (which publishes
-/// right after the loop computes, so it gets the same priority and CPUs). Memory locking is
-/// process-wide and done once, by the loop.
 /// The SCHED_FIFO priority of an MPC tuning's solver thread: below the drivers' and bridges'
 /// (loop - 5), above the stand-in flight model's (loop - 10); 0 when the loop itself has none.
 pub fn mpc_solver_priority(l: &LoopConfig) -> i32 {
@@ -254,17 +251,11 @@ pub fn mpc_solver_priority(l: &LoopConfig) -> i32 {
     }
 }
 
+/// Real-time settings for the calling thread: the loop's, and the wire thread's (which publishes
+/// right after the loop computes, so it gets the same priority and CPUs). Memory locking is
+/// process-wide and done once, by the loop.
 pub(crate) fn apply_realtime(l: &LoopConfig, lock_memory: bool) {
-    if lock_memory && l.lock_memory {
-        if let Err(e) = rt::lock_memory() {
-            warn!("mlockall refused ({e}); running without locked memory");
-        }
-    }
-    if l.realtime_priority > 0 {
-        if let Err(e) = rt::set_realtime_priority(l.realtime_priority) {
-            warn!("SCHED_FIFO {} refused ({e}); running at normal priority", l.realtime_priority);
-        }
-    }
+    rt::go_realtime("daemon", l.realtime_priority, lock_memory && l.lock_memory);
     if !l.cpu_affinity.is_empty() {
         if let Err(e) = rt::set_affinity(&l.cpu_affinity) {
             warn!("CPU affinity {:?} refused ({e}); running unpinned", l.cpu_affinity);

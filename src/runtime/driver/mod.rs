@@ -528,16 +528,7 @@ pub fn run(
     stop: &AtomicBool,
     on_fault: FaultHook<'_>,
 ) -> Result<serde_json::Value, Error> {
-    if options.lock_memory {
-        if let Err(e) = rt::lock_memory() {
-            warn!("mlockall refused ({e}); running without locked memory");
-        }
-    }
-    if options.realtime_priority > 0 {
-        if let Err(e) = rt::set_realtime_priority(options.realtime_priority) {
-            warn!("SCHED_FIFO {} refused ({e}); running at normal priority", options.realtime_priority);
-        }
-    }
+    rt::go_realtime("driver", options.realtime_priority, options.lock_memory);
     let node = transport::node(&format!("hexcue-driver-{}", driver.name()))?;
     let mut subscriber = transport::HealingSubscriber::new(transport::actuators(&node, &options.prefix)?)?;
     let events = transport::actuators_event(&node, &options.prefix)?;
