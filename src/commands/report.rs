@@ -21,16 +21,22 @@ use crate::config::tuning::{Algorithm, Tuning};
 use crate::config::Config;
 use crate::error::{io_error, Error, InputError};
 
-/// The tunings of a thesis scenario (1-6): its F, Ω and C cases and N (Section 7.1.3), and the
-/// model predictive cueing beside them (`mpc`, docs/mpc.md).
+/// The four tunings of a thesis scenario (1-6): its F, Ω and C cases and N (Section 7.1.3).
 pub fn scenario_tunings(scenario: u8) -> Vec<String> {
     vec![
         format!("s{scenario}-f"),
         format!("s{scenario}-omega"),
         format!("s{scenario}-c"),
         "n".to_string(),
-        "mpc".to_string(),
     ]
+}
+
+/// What the report compares on a thesis scenario by default: its four tunings, and the model
+/// predictive cueing beside them (`mpc`, docs/mpc.md).
+pub fn report_tunings(scenario: u8) -> Vec<String> {
+    let mut t = scenario_tunings(scenario);
+    t.push("mpc".to_string());
+    t
 }
 
 /// What the filter fidelity criteria and the OMCT say of an MPC tuning: nothing they can
@@ -551,7 +557,7 @@ pub struct Args {
     #[arg(long, value_name = "CSV")]
     pub scenario: PathBuf,
     /// Tunings to compare (default: the F, Omega, C and N of the scenario, from its file name
-    /// sN-...).
+    /// sN-..., and mpc).
     #[arg(long, value_name = "NAME", num_args = 1..)]
     pub tunings: Vec<String>,
     /// Output directory: index.html and its pictures.
@@ -586,7 +592,7 @@ pub fn main(a: &Args) -> Result<(), Error> {
     Ok(())
 }
 
-/// The F, Omega, C and N tunings of a thesis scenario file (`sN-...csv`).
+/// The F, Omega, C, N and MPC tunings of a thesis scenario file (`sN-...csv`).
 pub fn default_tunings(scenario: &Path) -> Result<Vec<String>, Error> {
     let stem = scenario.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     let k = stem
@@ -595,7 +601,7 @@ pub fn default_tunings(scenario: &Path) -> Result<Vec<String>, Error> {
         .and_then(|c| c.to_digit(10))
         .filter(|k| (1..=6).contains(k));
     match k {
-        Some(k) => Ok(scenario_tunings(k as u8)),
+        Some(k) => Ok(report_tunings(k as u8)),
         None => Err(crate::error::InputError::new(
             "command line",
             format!("{stem} is not a thesis scenario (s1-... to s6-...): name the tunings"),

@@ -15,7 +15,7 @@ fn images(html: &str) -> Vec<&str> {
 #[test]
 fn report_for_the_demo_scenario_has_every_tuning() {
     let config = common::config();
-    let names = report::scenario_tunings(4);
+    let names = report::report_tunings(4);
     assert_eq!(names, ["s4-f", "s4-omega", "s4-c", "n", "mpc"]);
     let mut tunings: Vec<_> = names.iter().map(|n| common::tuning(n, &[])).collect();
     tunings.push(common::tuning("classical-s4", &[]));

@@ -604,11 +604,7 @@ pub fn main(a: &Args) -> Result<(), Error> {
         );
     }
     let tunings = if a.tunings.is_empty() {
-        // The thesis's four cases of scenario 1; the MPC only when named (`--tunings ... mpc`):
-        // the hours of docs/performance.md were soaked with these four.
-        let mut t = crate::commands::report::scenario_tunings(1);
-        t.retain(|n| n != "mpc");
-        t
+        crate::commands::report::scenario_tunings(1)
     } else {
         a.tunings.clone()
     };
