@@ -74,23 +74,28 @@ impl MachineStall {
 /// [`UNEXPLAINED_REST_NS`]. The gap began at the last command's arrival (else a watchdog period
 /// before the trip) and lasted `gap_s`.
 pub fn machine_stall_over(trip: &Trip, stalls: &[MachineStall]) -> Option<MachineStall> {
+    let (start, end) = gap_span(trip)?;
+    let best = stalls.iter().copied().max_by_key(|m| m.overlap(start, end))?;
+    (best.overlap(start, end) + UNEXPLAINED_REST_NS >= end - start).then_some(best)
+}
+
+/// The gap a trip closed, `[start, end]` CLOCK_MONOTONIC ns: from the last command's arrival
+/// (else a watchdog period before the trip) for `gap_s`; none when commands never came again.
+fn gap_span(trip: &Trip) -> Option<(u64, u64)> {
     let gap_ns = (trip.gap_s? * 1e9) as u64;
     let start = trip.gap_start_ns.unwrap_or(trip.time_ns.saturating_sub(WATCHDOG_NS));
-    let end = start + gap_ns;
-    let best = stalls.iter().copied().max_by_key(|m| m.overlap(start, end))?;
-    (best.overlap(start, end) + UNEXPLAINED_REST_NS >= gap_ns).then_some(best)
+    Some((start, start + gap_ns))
 }
 
 /// How long the machine watcher was kept from running on each CPU over the gap a trip closed,
 /// ns (its stalls over the gap, summed per CPU): the machine's share of a gap that no single
 /// stall explains, shown beside the class, not part of it.
 pub fn stalled_over_gap(trip: &Trip, stalls: &[MachineStall], cpus: usize) -> Option<Vec<u64>> {
-    let gap_ns = (trip.gap_s? * 1e9) as u64;
-    let start = trip.gap_start_ns.unwrap_or(trip.time_ns.saturating_sub(WATCHDOG_NS));
+    let (start, end) = gap_span(trip)?;
     let mut by_cpu = vec![0; cpus];
     for m in stalls {
         if let Some(total) = by_cpu.get_mut(m.cpu) {
-            *total += m.overlap(start, start + gap_ns);
+            *total += m.overlap(start, end);
         }
     }
     Some(by_cpu)
@@ -228,6 +233,9 @@ pub fn table(trips: &[Trip], events: &[Injected], daemon: &[DaemonView], stalls:
 mod tests {
     use super::*;
 
+    const S: u64 = 1_000_000_000;
+    const MS: u64 = 1_000_000;
+
     #[test]
     fn the_watchers_stalls_over_a_gap_are_summed_per_cpu() {
         // The 2026-12-15 quiet hour's trip at 3478.8 s: a 132.5 ms gap over which the two CPUs'
@@ -257,9 +265,6 @@ mod tests {
         let open = Trip { gap_s: None, ..trip };
         assert_eq!(stalled_over_gap(&open, &stalls, 2), None, "a gap that never closed has no length");
     }
-
-    const S: u64 = 1_000_000_000;
-    const MS: u64 = 1_000_000;
 
     fn view(at: u64, cause: u32) -> DaemonView {
         DaemonView {
