@@ -57,6 +57,12 @@ pub fn say_json(value: &serde_json::Value) {
     say(&serde_json::to_string_pretty(value).unwrap_or_else(|_| value.to_string()));
 }
 
+/// A JSON file another process of the chain wrote (a stand-in's report, a shard's result), if it
+/// is there and reads as JSON: a process that was killed may have written none.
+pub fn read_json(path: &Path) -> Option<serde_json::Value> {
+    serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()
+}
+
 /// An `--out DIR` must be a directory or not exist yet.
 pub fn output_dir(path: &Path, flag: &str) -> Result<(), InputError> {
     if path.exists() && !path.is_dir() {

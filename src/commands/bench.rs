@@ -375,14 +375,8 @@ pub fn loop_lateness(config_path: &std::path::Path, seconds: f64, load_threads: 
     daemon.stop(Duration::from_secs(20));
     fm.stop(Duration::from_secs(2));
     platform.stop(Duration::from_secs(10));
-    let platform: serde_json::Value = std::fs::read_to_string(&platform_report)
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok())
-        .unwrap_or(json!({}));
-    let flight_model: serde_json::Value = std::fs::read_to_string(&fm_stats)
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok())
-        .unwrap_or(json!({}));
+    let platform = crate::commands::read_json(&platform_report).unwrap_or(json!({}));
+    let flight_model = crate::commands::read_json(&fm_stats).unwrap_or(json!({}));
     let _ = std::fs::remove_dir_all(&dir);
     // The same tuning's tick in a hot loop in this process, for the in-loop/in-process ratio.
     let geometry = crate::config::geometry::load(&config.geometry)?;

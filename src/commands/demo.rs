@@ -229,10 +229,7 @@ pub fn run(config_path: &Path, out: &Path, prefix: &str) -> Result<serde_json::V
     // The platform stand-in parks on SIGTERM and writes its report.
     platform.stop(Duration::from_secs(10));
     flight.stop(Duration::from_secs(2));
-    let report: serde_json::Value = std::fs::read_to_string(&report_path)
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok())
-        .unwrap_or(json!({}));
+    let report = crate::commands::read_json(&report_path).unwrap_or(json!({}));
     let summary = summarize(&record, &last_telemetry, &report, &geometry, daemon_status.and_then(|s| s.code()));
     let flown = crate::config::scenario::Scenario::load(&scenario).ok();
     let plots = write_plots(out, &record, &geometry, flown.as_ref())?;

@@ -26,7 +26,7 @@ pub mod soak;
 pub mod sweep;
 pub mod tune;
 
-pub use args::{say, say_json, ConfigArg, PrefixArg};
+pub use args::{read_json, say, say_json, ConfigArg, PrefixArg};
 
 /// Print a command's failure on standard error, with the chain of causes.
 pub fn report_error(e: &crate::error::Error) {

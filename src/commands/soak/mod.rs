@@ -404,16 +404,11 @@ pub fn run(options: &SoakOptions, report: &Path) -> Result<serde_json::Value, Er
     }
     platform.stop(Duration::from_secs(5));
 
-    let p: serde_json::Value = std::fs::read_to_string(&platform_report)
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok())
+    let p = crate::commands::read_json(&platform_report)
         .ok_or_else(|| Error::runtime(format!("the platform stand-in wrote no report to {}", platform_report.display())))?;
     for n in 0..=fm_runs {
         let path = options.work_dir.join(format!("fm-{n}.json"));
-        if let Some(v) = std::fs::read_to_string(&path)
-            .ok()
-            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        {
+        if let Some(v) = crate::commands::read_json(&path) {
             for (key, name) in [
                 ("nan_bursts", "nan_burst"),
                 ("absurd_bursts", "absurd_burst"),
@@ -465,10 +460,7 @@ pub fn run(options: &SoakOptions, report: &Path) -> Result<serde_json::Value, Er
     let machine_trips = trip_table.iter().filter(|r| r["class"] == "machine_stall").count();
     let unexplained: Vec<&serde_json::Value> = trip_table.iter().filter(|r| r["unexplained"] == true).collect();
     // The last daemon's own figures (it exits on SIGTERM and writes them; killed ones cannot).
-    let daemon_report: serde_json::Value = std::fs::read_to_string(options.work_dir.join(format!("daemon-{daemon_runs}.json")))
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok())
-        .unwrap_or(json!({}));
+    let daemon_report = crate::commands::read_json(&options.work_dir.join(format!("daemon-{daemon_runs}.json"))).unwrap_or(json!({}));
     let ticks: u64 = instances.iter().filter_map(|i| i.last.map(|t| t.tick_count)).sum();
     let overruns: u64 = instances.iter().filter_map(|i| i.last.map(|t| t.overruns)).sum();
     let rejected: u64 = instances.iter().filter_map(|i| i.last.map(|t| t.rejected_inputs)).sum();

@@ -238,7 +238,7 @@ mod tests {
 
     #[test]
     fn the_watchers_stalls_over_a_gap_are_summed_per_cpu() {
-        // The 2026-12-15 quiet hour's trip at 3478.8 s: a 132.5 ms gap over which the two CPUs'
+        // The trip at 3478.8 s of the 2026-12-15 hour with builds beside it: a 132.5 ms gap over which the two CPUs'
         // watchers stalled in turn, about 30 ms each, none long enough alone to explain it.
         let t0 = 3_478_660 * MS;
         let trip = Trip {

@@ -340,7 +340,7 @@ impl Job {
         run_fingerprint.add(self.job_fingerprint.as_bytes()).add(&seed.to_le_bytes());
         let fingerprint = run_fingerprint.hex();
         let result_path = dir.join("result.json");
-        if let Some(done) = read_json(&result_path).filter(|r| r["fingerprint"] == fingerprint.as_str()) {
+        if let Some(done) = crate::commands::read_json(&result_path).filter(|r| r["fingerprint"] == fingerprint.as_str()) {
             if dir.join("tuning.toml").is_file() {
                 return Ok((done, true));
             }
@@ -503,10 +503,6 @@ fn compared_json(c: &[Compared]) -> Vec<Value> {
     c.iter()
         .map(|c| json!({"scenario": c.name, "base": c.base.to_json(), "tuned": c.tuned.to_json()}))
         .collect()
-}
-
-fn read_json(path: &Path) -> Option<Value> {
-    serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()
 }
 
 /// The evaluations of one run, on disk: the optimiser is deterministic for its seed, so a rerun
@@ -696,7 +692,7 @@ fn write_report(dir: &Path, r: &Value) -> Result<(), Error> {
 fn shard_results(dirs: &[PathBuf]) -> Result<Vec<(PathBuf, Value)>, Error> {
     let mut found = Vec::new();
     for d in dirs {
-        if let Some(r) = read_json(&d.join("result.json")) {
+        if let Some(r) = crate::commands::read_json(&d.join("result.json")) {
             found.push((d.clone(), r));
             continue;
         }
@@ -709,7 +705,7 @@ fn shard_results(dirs: &[PathBuf]) -> Result<Vec<(PathBuf, Value)>, Error> {
         subdirs.sort();
         let before = found.len();
         for s in subdirs {
-            if let Some(r) = read_json(&s.join("result.json")) {
+            if let Some(r) = crate::commands::read_json(&s.join("result.json")) {
                 found.push((s, r));
             }
         }
